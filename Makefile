@@ -1,0 +1,58 @@
+# Two commands on a fresh machine: `make run` and `make test`.
+# Everything is installed into the project folder: .tools (uv), .venv (Python),
+# frontend/node_modules and frontend/dist (the console bundle).
+
+PYTHON ?= python3
+UV_VERSION := 0.13.8
+UV := .tools/bin/uv
+VENV := .venv
+HOST ?= 127.0.0.1
+PORT ?= 8000
+FRONTEND_SOURCES := $(shell find frontend/src frontend/index.html frontend/package.json frontend/package-lock.json frontend/vite.config.ts frontend/tsconfig.json -type f 2>/dev/null)
+
+.PHONY: run test setup python frontend browser lint typecheck bench clean help
+
+help:
+	@echo "make run    install everything and serve http://$(HOST):$(PORT) (SQLite)"
+	@echo "make test   install everything and run every test"
+	@echo "make lint   ruff + mypy + tsc"
+	@echo "make bench  run the benchmarks in bench/"
+
+$(UV):
+	$(PYTHON) -m venv .tools
+	.tools/bin/pip install -q --disable-pip-version-check uv==$(UV_VERSION)
+
+$(VENV)/.synced: pyproject.toml uv.lock | $(UV)
+	UV_PYTHON_DOWNLOADS=never $(UV) sync --frozen --python $(PYTHON)
+	@touch $@
+
+python: $(VENV)/.synced
+
+frontend/dist/index.html: $(FRONTEND_SOURCES)
+	@if [ -f frontend/package.json ]; then \
+		cd frontend && npm ci --no-audit --no-fund --loglevel=error && npm run build; \
+	else mkdir -p frontend/dist && echo '<!doctype html><title>ozmimic</title>' > $@; fi
+
+frontend: frontend/dist/index.html
+
+browser:
+	@bash scripts/ensure-chromium.sh
+
+setup: python frontend
+
+run: setup
+	$(VENV)/bin/ozmimic serve --host $(HOST) --port $(PORT)
+
+test: setup browser
+	$(VENV)/bin/pytest $(PYTEST_ARGS)
+
+lint: python
+	$(VENV)/bin/ruff check backend tests bench
+	$(VENV)/bin/mypy
+	@if [ -f frontend/package.json ]; then cd frontend && npx tsc --noEmit; fi
+
+bench: setup
+	@for b in bench/*.py; do echo "== $$b"; $(VENV)/bin/python $$b || exit 1; done
+
+clean:
+	rm -rf .venv .tools frontend/node_modules frontend/dist var
