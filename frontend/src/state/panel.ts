@@ -1,0 +1,54 @@
+/** The button panel derived from the domain: which key triggers which button, and how the
+ * suggestion and its alternatives mark the buttons. */
+import type { DomainView, PanelButtonView, SuggestionView } from "./types";
+
+export interface KeyBinding {
+  key: string;
+  button: PanelButtonView;
+}
+
+/** Lower-cased shortcut → button. A key bound twice keeps its first button, so the panel
+ * never fires something the wizard cannot see on the key cap. */
+export function shortcutMap(domain: DomainView): Map<string, PanelButtonView> {
+  const map = new Map<string, PanelButtonView>();
+  for (const group of domain.panel) {
+    for (const button of group.buttons) {
+      const key = button.shortcut.trim().toLowerCase();
+      if (key && !map.has(key)) map.set(key, button);
+    }
+  }
+  return map;
+}
+
+export interface KeyInput {
+  key: string;
+  ctrlKey: boolean;
+  metaKey: boolean;
+  altKey: boolean;
+  /** The element the key went to is a text field: typing there is not a shortcut. */
+  inTextField: boolean;
+}
+
+export function buttonForKey(map: Map<string, PanelButtonView>, input: KeyInput): PanelButtonView | null {
+  if (input.ctrlKey || input.metaKey || input.altKey || input.inTextField) return null;
+  return map.get(input.key.toLowerCase()) ?? null;
+}
+
+export type Rank = "suggested" | "alternative" | null;
+
+/** The suggested act and the next two of the ranking (the top-3 shown to the wizard). */
+export function rankOf(act: string, suggestion: SuggestionView | null): { rank: Rank; p: number | null } {
+  if (!suggestion) return { rank: null, p: null };
+  if (suggestion.action === act) return { rank: "suggested", p: suggestion.confidence };
+  const alternatives = topAlternatives(suggestion, 3);
+  const hit = alternatives.find((r) => r.action === act);
+  return hit ? { rank: "alternative", p: hit.p } : { rank: null, p: null };
+}
+
+export function topAlternatives(suggestion: SuggestionView, k: number): { action: string; p: number }[] {
+  return suggestion.ranking.filter((r) => r.action !== suggestion.action).slice(0, Math.max(0, k - 1));
+}
+
+export function actLabel(domain: DomainView, act: string): string {
+  return domain.systemActs.find((a) => a.name === act)?.label ?? act;
+}

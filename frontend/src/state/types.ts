@@ -1,0 +1,124 @@
+/**
+ * The console's own view of the service's data. The API adapter (src/api/adapt.ts) maps the
+ * generated OpenAPI types onto these, so the state logic and the components depend on one
+ * small vocabulary instead of on every detail of the wire format.
+ */
+
+export type Mode = "wizard" | "dagger" | "autonomous";
+export const MODES: readonly Mode[] = ["wizard", "dagger", "autonomous"];
+
+export type Distribution = Record<string, number>;
+export type Belief = Record<string, Distribution>;
+
+export interface SystemActView {
+  name: string;
+  label: string;
+  summary: number;
+  shortcut: string;
+  description: string;
+}
+
+export interface PanelButtonView {
+  id: string;
+  act: string;
+  text: string;
+  shortcut: string;
+}
+
+export interface PanelGroupView {
+  title: string;
+  summary: number;
+  buttons: PanelButtonView[];
+}
+
+export interface VariableView {
+  name: string;
+  kind: string;
+  states: string[];
+}
+
+export interface DomainView {
+  name: string;
+  systemActs: SystemActView[];
+  userActs: string[];
+  panel: PanelGroupView[];
+  variables: VariableView[];
+  endAct: string;
+}
+
+export interface RankedAct {
+  action: string;
+  p: number;
+}
+
+export interface SuggestionView {
+  action: string;
+  confidence: number;
+  ranking: RankedAct[];
+}
+
+/** What the robot reported for one turn: the recogniser's n-best list and the attention cue. */
+export interface ObservationView {
+  userActs: RankedAct[];
+  attention: number | null;
+}
+
+export type Source = "wizard" | "policy";
+export type OverrideReason = "wrong_act" | "wrong_time" | "never_here";
+export const OVERRIDE_REASONS: readonly { reason: OverrideReason; text: string }[] = [
+  { reason: "wrong_act", text: "wrong act" },
+  { reason: "wrong_time", text: "wrong time" },
+  { reason: "never_here", text: "never here" },
+];
+
+export interface TurnView {
+  turn: number;
+  action: string | null;
+  speechAct: string | null;
+  source: Source | null;
+  suggestion: SuggestionView | null;
+  label: string | null;
+  labelReason: string | null;
+  observation: ObservationView | null;
+  /** Belief after this turn's observation (b_t), when reported. */
+  belief: Belief | null;
+}
+
+export interface DialogView {
+  id: string;
+  robot: string;
+  mode: Mode;
+  beta: number | null;
+  /** The current turn: its act is decided from the latest belief. */
+  turn: number;
+  belief: Belief;
+  suggestion: SuggestionView | null;
+  turns: TurnView[];
+  done: boolean;
+}
+
+export interface DialogSummary {
+  id: string;
+  robot: string;
+  mode: Mode;
+  turn: number;
+  done: boolean;
+}
+
+/** A live event from the service's stream, already reduced to the fields the console uses. */
+export type ConsoleEvent =
+  | { type: "dialog.opened"; dialogId: string; summary: DialogSummary }
+  | { type: "dialog.ended"; dialogId: string }
+  | { type: "decision"; dialogId: string; turn: number; action: string; speechAct: string | null; source: Source }
+  | {
+      type: "observation";
+      dialogId: string;
+      turn: number;
+      observation: ObservationView;
+      belief: Belief;
+      suggestion: SuggestionView | null;
+      done: boolean;
+    }
+  | { type: "suggestion"; dialogId: string; turn: number; suggestion: SuggestionView | null }
+  | { type: "mode"; dialogId: string; mode: Mode; beta: number | null }
+  | { type: "model.activated"; version: number | string };
