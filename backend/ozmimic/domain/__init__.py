@@ -1,11 +1,11 @@
 """Declarative dialog domains: acts, observation mapping, DBN variables and CPDs, panel.
 
-    >>> from ozmimic.domain import load_domain
-    >>> domain = load_domain("museum")
-    >>> domain.summary_of("respond_off-topic")
-    4
-    >>> domain.observation_for("negate", "offer_questions")
-    {'o_quest': 'noQuestion'}
+>>> from ozmimic.domain import load_domain
+>>> domain = load_domain("museum")
+>>> domain.summary_of("respond_off-topic")
+4
+>>> domain.observation_for("negate", "offer_questions")
+{'o_quest': 'noQuestion'}
 """
 
 from ozmimic.domain.loader import available_domains, load_domain, parse_domain

@@ -176,17 +176,14 @@ class _DomainParser:
             mapping: dict[str, dict[str, str]] = {}
             for context, values in raw.items():
                 if context != "default" and context not in system_act_names:
-                    raise self.fail(
-                        where, f"observation context {context!r} is an unknown act"
-                    )
+                    raise self.fail(where, f"observation context {context!r} is an unknown act")
                 if not isinstance(values, dict):
                     raise self.fail(where, f"observation for {context!r} must be a table")
                 for variable, value in values.items():
                     if variable not in speech:
                         raise self.fail(
                             f"{where}, variable {variable!r}",
-                            "not a speech observation variable "
-                            f"(known: {', '.join(speech)})",
+                            f"not a speech observation variable (known: {', '.join(speech)})",
                         )
                     if value not in speech[variable].states:
                         raise self.fail(
@@ -194,8 +191,9 @@ class _DomainParser:
                         )
                 mapping[context] = dict(values)
             acts.append(
-                UserAct(name=name, description=str(table.get("description", "")),
-                        observation=mapping)
+                UserAct(
+                    name=name, description=str(table.get("description", "")), observation=mapping
+                )
             )
         self.check_unique([act.name for act in acts], "user act")
         return tuple(acts)
@@ -223,13 +221,19 @@ class _DomainParser:
                 shortcut = raw.get("shortcut")
                 if shortcut is not None and (not isinstance(shortcut, str) or len(shortcut) != 1):
                     raise self.fail(bwhere, f"shortcut must be a single key, got {shortcut!r}")
-                if shortcut is not None and shortcut != act_shortcuts[act] and (
-                    shortcut in act_shortcuts.values()
+                if (
+                    shortcut is not None
+                    and shortcut != act_shortcuts[act]
+                    and (shortcut in act_shortcuts.values())
                 ):
                     raise self.fail(bwhere, f"shortcut {shortcut!r} belongs to another act")
                 buttons.append(
-                    PanelButton(id=button_id, act=act,
-                                text=self.require(raw, "text", bwhere, str), shortcut=shortcut)
+                    PanelButton(
+                        id=button_id,
+                        act=act,
+                        text=self.require(raw, "text", bwhere, str),
+                        shortcut=shortcut,
+                    )
                 )
             groups.append(PanelGroup(title=title, summary=summary, buttons=tuple(buttons)))
         all_buttons = [b for g in groups for b in g.buttons]
@@ -268,9 +272,7 @@ class _DomainParser:
             parents = tuple(self.require(table, "parents", where, list))
             headers[name] = (kind, states, parents)
         self.check_structure(headers, summaries)
-        return {
-            name: self.parse_variable(name, raw[name], headers) for name in raw
-        }
+        return {name: self.parse_variable(name, raw[name], headers) for name in raw}
 
     def check_structure(
         self,
@@ -284,8 +286,7 @@ class _DomainParser:
         if list(action_states) != [s.name for s in summaries]:
             raise self.fail(
                 f"variable {actions[0]!r}",
-                "states must be the summary act names in id order "
-                f"{[s.name for s in summaries]}",
+                f"states must be the summary act names in id order {[s.name for s in summaries]}",
             )
         for name, (kind, _, parents) in headers.items():
             where = f"variable {name!r}"
@@ -298,8 +299,9 @@ class _DomainParser:
                 parent_kind = headers[target][0]
                 if parent.startswith(PREVIOUS_PREFIX) and parent_kind not in ("goal", "history"):
                     raise self.fail(
-                        where, f"parent {parent!r}: only goal and history variables are "
-                        "carried to the next slice"
+                        where,
+                        f"parent {parent!r}: only goal and history variables are "
+                        "carried to the next slice",
                     )
                 if parent_kind == "observation":
                     raise self.fail(where, f"parent {parent!r}: observations have no children")
@@ -323,7 +325,7 @@ class _DomainParser:
             if state.get(name) == 2:
                 return
             if state.get(name) == 1:
-                cycle = [*path[path.index(name):], name]
+                cycle = [*path[path.index(name) :], name]
                 raise self.fail(f"variable {name!r}", f"cycle {' -> '.join(cycle)}")
             state[name] = 1
             for parent in graph[name]:
@@ -372,8 +374,15 @@ class _DomainParser:
                 raise self.fail(where, "missing [variables.<name>.cpd] table")
             cpd = self.tabular_cpd(name, table["cpd"], states, parents, headers)
         return Variable(
-            name=name, kind=kind, states=states, parents=parents, learnable=learnable,
-            cpd=cpd, initial=initial, rule=rule, empty=empty,
+            name=name,
+            kind=kind,
+            states=states,
+            parents=parents,
+            learnable=learnable,
+            cpd=cpd,
+            initial=initial,
+            rule=rule,
+            empty=empty,
         )
 
     def distribution(self, raw: Any, states: Sequence[str], where: str) -> np.ndarray:

@@ -17,8 +17,15 @@ def test_museum_is_shipped() -> None:
 
 def test_system_acts_follow_table_1(museum) -> None:
     assert museum.system_act_names == (
-        "present", "resume_present", "offer_more", "offer_questions", "respond_on-topic",
-        "respond_off-topic", "refuse_answer", "ask_repeat", "end",
+        "present",
+        "resume_present",
+        "offer_more",
+        "offer_questions",
+        "respond_on-topic",
+        "respond_off-topic",
+        "refuse_answer",
+        "ask_repeat",
+        "end",
     )
     summaries = [museum.summary_of(name) for name in museum.system_act_names]
     assert summaries == [1, 1, 2, 3, 4, 4, 4, 5, 6]
@@ -31,7 +38,12 @@ def test_system_acts_follow_table_1(museum) -> None:
 
 def test_user_acts_follow_table_2(museum) -> None:
     assert set(museum.user_act_names) == {
-        "affirm", "negate", "request_more", "request_stop", "ask_on-topic", "ask_off-topic",
+        "affirm",
+        "negate",
+        "request_more",
+        "request_stop",
+        "ask_on-topic",
+        "ask_off-topic",
         "silence",
     }
 
@@ -51,10 +63,18 @@ def test_variables_follow_the_contract(museum) -> None:
     v = museum.variables
     assert v["a"].states == museum.summary_act_names and len(v["a"].states) == 6
     assert v["g_more"].states == v["g_quest"].states == v["o_att"].states == ("false", "true")
-    assert v["u_more"].states == v["h_more"].states == v["o_more"].states == (
-        "nothingSaid", "more", "noMore")
-    assert v["u_quest"].states == v["h_quest"].states == v["o_quest"].states == (
-        "nothingSaid", "noQuestion", "onTopic", "offTopic")
+    assert (
+        v["u_more"].states
+        == v["h_more"].states
+        == v["o_more"].states
+        == ("nothingSaid", "more", "noMore")
+    )
+    assert (
+        v["u_quest"].states
+        == v["h_quest"].states
+        == v["o_quest"].states
+        == ("nothingSaid", "noQuestion", "onTopic", "offTopic")
+    )
     assert v["g_more"].parents == ("a", "prev.g_more")
     assert v["u_quest"].parents == ("a", "g_quest")
     assert v["h_quest"].parents == ("u_quest", "prev.h_quest")
