@@ -1,26 +1,332 @@
 """The `ozmimic` command line."""
 
+from __future__ import annotations
+
+import ipaddress
+import json
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated
+
 import typer
+from rich.console import Console
+from rich.table import Table
+from sqlalchemy.orm import Session
+
+from ozmimic.settings import Settings
 
 app = typer.Typer(help="ozmimic: a Wizard-of-Oz console that learns.", no_args_is_help=True)
+db_app = typer.Typer(help="Database schema and backups.", no_args_is_help=True)
+token_app = typer.Typer(help="Bearer tokens for robots and scripts.", no_args_is_help=True)
+user_app = typer.Typer(help="People who log in from the browser.", no_args_is_help=True)
+model_app = typer.Typer(help="Model versions (θ + policy).", no_args_is_help=True)
+app.add_typer(db_app, name="db")
+app.add_typer(token_app, name="token")
+app.add_typer(user_app, name="user")
+app.add_typer(model_app, name="model")
+console = Console(stderr=True)
+
+
+def _settings() -> Settings:
+    try:
+        return Settings()
+    except ValueError as error:
+        console.print(f"[red]configuration error:[/red] {error}")
+        raise typer.Exit(2) from error
+
+
+def _is_loopback(host: str) -> bool:
+    if host in {"localhost", ""}:
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+@contextmanager
+def _session(settings: Settings) -> Iterator[Session]:
+    """A committed-on-success session on a migrated database."""
+    from ozmimic.db import make_engine, make_sessionmaker
+    from ozmimic.db.migrate import upgrade
+
+    upgrade(settings.database_url)
+    engine = make_engine(settings.database_url)
+    try:
+        with make_sessionmaker(engine).begin() as session:
+            yield session
+    finally:
+        engine.dispose()
 
 
 @app.command()
 def serve(
-    host: str = typer.Option("127.0.0.1", help="Interface to bind."),
-    port: int = typer.Option(8000, help="TCP port."),
+    host: Annotated[str, typer.Option(help="Interface to bind.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="TCP port.")] = 8000,
 ) -> None:
-    """Run the API server and the wizard console."""
+    """Apply migrations, seed the admin and model 1, and serve the API and the console."""
     import uvicorn
-    from fastapi import FastAPI
 
-    api = FastAPI(title="ozmimic")
+    from ozmimic.app import create_app
+    from ozmimic.seed import ensure_admin
 
-    @api.get("/health")
-    def health() -> dict[str, str]:
-        return {"status": "ok"}
+    settings = _settings()
+    if not _is_loopback(host) and not settings.admin_password:
+        console.print(
+            f"[red]refusing to bind to {host}:[/red] set OZMIMIC_ADMIN_PASSWORD before serving "
+            "beyond loopback"
+        )
+        raise typer.Exit(2)
+    with _session(settings) as session:
+        generated = ensure_admin(session, settings)
+    shown = "localhost" if _is_loopback(host) else host
+    if generated:
+        console.print(
+            f"[bold green]Log in at http://{shown}:{port} as admin / {generated}[/bold green]"
+            "  (shown once; set OZMIMIC_ADMIN_PASSWORD to choose it)"
+        )
+    else:
+        console.print(f"Serving on http://{shown}:{port}")
+    uvicorn.run(create_app(settings), host=host, port=port, log_level="warning", access_log=False)
 
-    uvicorn.run(api, host=host, port=port)
+
+@db_app.command("upgrade")
+def db_upgrade() -> None:
+    """Apply every migration (alembic upgrade head) to OZMIMIC_DATABASE_URL."""
+    from ozmimic.db.migrate import upgrade
+
+    settings = _settings()
+    upgrade(settings.database_url)
+    console.print(f"database at head: {settings.database_url}")
+
+
+@token_app.command("create")
+def token_create(
+    role: Annotated[str, typer.Option(help="robot | wizard | researcher | admin")],
+    name: Annotated[str, typer.Option(help="What the token is for.")],
+    robot: Annotated[str | None, typer.Option(help="Robot name (role robot only).")] = None,
+) -> None:
+    """Create a bearer token; prints it last (only its sha256 is stored)."""
+    from ozmimic.auth import service
+    from ozmimic.errors import ServiceError
+
+    with _session(_settings()) as session:
+        try:
+            record, token = service.create_token(session, name, role, robot, actor="cli")
+        except ServiceError as error:
+            console.print(f"[red]{error.message}[/red]")
+            raise typer.Exit(1) from error
+        console.print(f"token {record.id} ({record.role}{', ' + robot if robot else ''})")
+    typer.echo(token)
+
+
+@token_app.command("list")
+def token_list() -> None:
+    """List tokens (prefix, role, robot, last use, revoked)."""
+    from ozmimic.auth import service
+
+    table = Table("id", "name", "role", "robot", "prefix", "last used", "revoked")
+    with _session(_settings()) as session:
+        for t in service.list_tokens(session):
+            table.add_row(
+                str(t.id),
+                t.name,
+                t.role,
+                t.robot or "",
+                t.prefix + "…",
+                str(t.last_used_at or ""),
+                str(t.revoked_at or ""),
+            )
+    Console().print(table)
+
+
+@token_app.command("revoke")
+def token_revoke(token_id: Annotated[int, typer.Argument(help="Token id (see list).")]) -> None:
+    """Revoke a token at once."""
+    from ozmimic.auth import service
+    from ozmimic.errors import ServiceError
+
+    with _session(_settings()) as session:
+        try:
+            service.revoke_token(session, token_id, actor="cli")
+        except ServiceError as error:
+            console.print(f"[red]{error.message}[/red]")
+            raise typer.Exit(1) from error
+    console.print(f"token {token_id} revoked")
+
+
+@user_app.command("create")
+def user_create(
+    name: Annotated[str, typer.Argument(help="Username.")],
+    role: Annotated[str, typer.Option(help="wizard | researcher | admin")],
+) -> None:
+    """Create a user; the password is read from stdin (prompted on a terminal)."""
+    from ozmimic.auth import service
+    from ozmimic.errors import ServiceError
+
+    if sys.stdin.isatty():
+        password = typer.prompt("password", hide_input=True, confirmation_prompt=True)
+    else:
+        password = sys.stdin.readline().rstrip("\n")
+    with _session(_settings()) as session:
+        try:
+            service.create_user(session, name, password, role, actor="cli")
+        except ServiceError as error:
+            console.print(f"[red]{error.message}[/red]")
+            raise typer.Exit(1) from error
+    console.print(f"user {name} ({role}) created")
+
+
+@contextmanager
+def _runtime() -> Iterator[object]:
+    from ozmimic.app import build_runtime
+    from ozmimic.db.migrate import upgrade
+    from ozmimic.models_registry.service import ensure_handcrafted_model
+
+    settings = _settings()
+    upgrade(settings.database_url)
+    runtime = build_runtime(settings)
+    with runtime.sessionmaker.begin() as session:
+        ensure_handcrafted_model(session, runtime.domain)
+    try:
+        yield runtime
+    finally:
+        runtime.engine.dispose()
+
+
+@model_app.command("list")
+def model_list() -> None:
+    """List model versions with their headline metrics."""
+    from ozmimic.models_registry import service
+
+    table = Table("id", "active", "source", "parent", "policy", "dialogs", "accuracy", "created")
+    with _runtime() as runtime:
+        with runtime.read_sessionmaker() as session:  # type: ignore[attr-defined]
+            for v in service.list_versions(session):
+                accuracy = v.metrics.get("accuracy")
+                table.add_row(
+                    str(v.id),
+                    "*" if v.active else "",
+                    v.source,
+                    str(v.parent_id or ""),
+                    "yes" if v.has_policy else "",
+                    str(v.n_dialogs),
+                    f"{accuracy:.3f}" if isinstance(accuracy, float) else "",
+                    str(v.created_at),
+                )
+    Console().print(table)
+
+
+@model_app.command("activate")
+def model_activate(version_id: Annotated[int, typer.Argument(help="Version id.")]) -> None:
+    """Make a version active (every server picks it up on its next turn)."""
+    from ozmimic.errors import ServiceError
+    from ozmimic.models_registry import service
+
+    with _runtime() as runtime:
+        try:
+            with runtime.sessionmaker.begin() as session:  # type: ignore[attr-defined]
+                service.activate(session, runtime, version_id, "cli")  # type: ignore[arg-type]
+        except ServiceError as error:
+            console.print(f"[red]{error.message}[/red]")
+            raise typer.Exit(1) from error
+    console.print(f"version {version_id} is active")
+
+
+@model_app.command("export")
+def model_export(
+    version_id: Annotated[int, typer.Argument(help="Version id.")],
+    output: Annotated[Path | None, typer.Option(help="File (default: stdout).")] = None,
+) -> None:
+    """Write a version's θ and policy as JSON."""
+    from ozmimic.errors import ServiceError
+    from ozmimic.models_registry import service
+
+    with _runtime() as runtime:
+        try:
+            with runtime.read_sessionmaker() as session:  # type: ignore[attr-defined]
+                exported = service.export_version(session, version_id)
+        except ServiceError as error:
+            console.print(f"[red]{error.message}[/red]")
+            raise typer.Exit(1) from error
+    text = exported.model_dump_json(indent=2)
+    if output is None:
+        typer.echo(text)
+    else:
+        output.write_text(text)
+        console.print(f"wrote {output}")
+
+
+@model_app.command("retrain")
+def model_retrain(
+    horizon: Annotated[int | None, typer.Option(help="Use the last H ended dialogs.")] = None,
+    activate: Annotated[bool, typer.Option(help="Activate the new version.")] = True,
+) -> None:
+    """EM + policy on the recorded dialogs; stores (and activates) a new version."""
+    from ozmimic.errors import ServiceError
+    from ozmimic.models_registry import service
+
+    with _runtime() as runtime:
+        try:
+            with service.retrain_lock(runtime):  # type: ignore[arg-type]
+                base_id, result, seconds, n = service.run_retrain(runtime, horizon)  # type: ignore[arg-type]
+                with runtime.sessionmaker.begin() as session:  # type: ignore[attr-defined]
+                    info = service.store_retrained(
+                        session, runtime, base_id, result, n, "cli", activate  # type: ignore[arg-type]
+                    )
+        except ServiceError as error:
+            console.print(f"[red]{error.message}[/red]")
+            raise typer.Exit(1) from error
+    console.print(
+        f"version {info.id} from {n} dialogs in {seconds:.1f} s"
+        f" (accuracy {info.metrics.get('accuracy')}){', active' if activate else ''}"
+    )
+
+
+@app.command()
+def openapi() -> None:
+    """Print the OpenAPI schema (/openapi.json) without starting a server."""
+    from ozmimic.app import create_app
+
+    typer.echo(json.dumps(create_app(Settings(env="development")).openapi(), indent=2))
+
+
+@app.command("robot-sim")
+def robot_sim(
+    url: Annotated[str, typer.Option(help="Server base URL.")] = "http://127.0.0.1:8000",
+    token: Annotated[str, typer.Option(help="Admin token (creates robot tokens).")] = "",
+    robots: Annotated[int, typer.Option(help="Simulated robots.")] = 4,
+    dialogs: Annotated[int, typer.Option(help="Dialogs per robot.")] = 5,
+    mode: Annotated[str, typer.Option(help="wizard | dagger | autonomous")] = "wizard",
+    beta: Annotated[float | None, typer.Option(help="dagger β.")] = None,
+    teacher: Annotated[str, typer.Option(help="Scripted wizard: polite|strict|guessing")] = "polite",
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+) -> None:
+    """Run N simulated robots with simulated visitors and a scripted wizard against a server."""
+    from ozmimic.robot_sim import SimulationConfig, run_simulation
+
+    if not token:
+        console.print("[red]--token (an admin token) is required[/red]")
+        raise typer.Exit(2)
+    report = run_simulation(
+        SimulationConfig(
+            url=url,
+            admin_token=token,
+            robots=robots,
+            dialogs_per_robot=dialogs,
+            mode=mode,
+            beta=beta,
+            teacher=teacher,
+            seed=seed,
+        )
+    )
+    console.print(
+        f"{report.dialogs} dialogs, {report.turns} turns in {report.seconds:.1f} s "
+        f"({report.turns / max(report.seconds, 1e-9):.1f} turns/s); "
+        f"observation p50 {report.p50_ms:.1f} ms, p99 {report.p99_ms:.1f} ms"
+    )
 
 
 @app.command()

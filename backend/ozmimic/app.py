@@ -1,0 +1,133 @@
+"""The FastAPI application factory."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.responses import FileResponse, JSONResponse
+from pydantic import BaseModel
+
+from ozmimic import __version__
+from ozmimic.auth.limiter import LoginRateLimiter
+from ozmimic.auth.router import router as auth_router
+from ozmimic.db.engine import make_engine, make_sessionmaker
+from ozmimic.db.migrate import project_root
+from ozmimic.dialogs.router import router as dialogs_router
+from ozmimic.domain import load_domain
+from ozmimic.domain_api.router import router as domain_router
+from ozmimic.error_handlers import install_error_handlers
+from ozmimic.events.bus import EventBus
+from ozmimic.events.router import router as events_router
+from ozmimic.events.waiters import DialogWaiters
+from ozmimic.middleware import BodySizeLimitMiddleware, RequestIdMiddleware
+from ozmimic.models_registry.cache import ActiveModelCache
+from ozmimic.models_registry.router import router as models_router
+from ozmimic.models_registry.service import ensure_handcrafted_model
+from ozmimic.runtime import Runtime
+from ozmimic.settings import Settings, get_settings
+
+
+class Health(BaseModel):
+    status: str
+    version: str
+
+
+def static_root(settings: Settings) -> Path:
+    return (
+        Path(settings.static_dir) if settings.static_dir else project_root() / "frontend" / "dist"
+    )
+
+
+def build_runtime(settings: Settings) -> Runtime:
+    engine = make_engine(settings.database_url)
+    domain = load_domain(settings.domain)
+    return Runtime(
+        settings=settings,
+        domain=domain,
+        engine=engine,
+        sessionmaker=make_sessionmaker(engine),
+        read_sessionmaker=make_sessionmaker(engine, readonly=True),
+        models=ActiveModelCache(domain),
+        bus=EventBus(settings.event_buffer),
+        waiters=DialogWaiters(),
+        login_limiter=LoginRateLimiter(settings.login_max_failures, settings.login_window_seconds),
+    )
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        runtime = build_runtime(settings)
+        loop = asyncio.get_running_loop()
+        runtime.bus.bind(loop)
+        runtime.waiters.bind(loop)
+        with runtime.sessionmaker.begin() as session:
+            ensure_handcrafted_model(session, runtime.domain)
+        app.state.runtime = runtime
+        app.state.settings = settings
+        app.state.sessionmaker = runtime.sessionmaker
+        app.state.login_limiter = runtime.login_limiter
+        try:
+            yield
+        finally:
+            runtime.engine.dispose()
+
+    app = FastAPI(
+        title="ozmimic",
+        version=__version__,
+        summary="A Wizard-of-Oz console that learns the wizard's dialog policy.",
+        lifespan=lifespan,
+    )
+    install_error_handlers(app)
+    app.add_middleware(BodySizeLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(RequestIdMiddleware)
+
+    @app.get("/health", operation_id="getHealth", response_model=Health, tags=["operations"])
+    def health() -> Health:
+        """Liveness; the only API route that needs no credentials."""
+        return Health(status="ok", version=__version__)
+
+    for router in (auth_router, domain_router, dialogs_router, models_router, events_router):
+        app.include_router(router)
+    _mount_console(app, static_root(settings))
+    return app
+
+
+def _mount_console(app: FastAPI, root: Path) -> None:
+    """Serve the built console with an SPA fallback: unknown non-API paths get index.html."""
+    resolved_root = root.resolve()
+
+    @app.get("/{path:path}", include_in_schema=False)
+    def console(path: str, request: Request) -> Any:
+        if path.startswith("api/") or path == "api":
+            return JSONResponse(
+                {
+                    "error": "not_found",
+                    "message": f"no API route {request.url.path}",
+                    "field": None,
+                    "detail": "not found",
+                },
+                status_code=404,
+            )
+        candidate = (resolved_root / path).resolve()
+        if path and candidate.is_file() and candidate.is_relative_to(resolved_root):
+            return FileResponse(candidate)
+        index = resolved_root / "index.html"
+        if index.is_file():
+            return FileResponse(index, headers={"Cache-Control": "no-cache"})
+        return JSONResponse(
+            {
+                "error": "not_found",
+                "message": "the console is not built (make frontend)",
+                "field": None,
+                "detail": "not found",
+            },
+            status_code=404,
+        )

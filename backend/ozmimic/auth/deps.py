@@ -1,0 +1,78 @@
+"""Authentication dependencies: ``CurrentPrincipal`` and ``RequireRole(...)``."""
+
+from __future__ import annotations
+
+import hmac
+from typing import Annotated
+
+from fastapi import Depends, Request
+
+from ozmimic.auth import security, service
+from ozmimic.auth.principal import Principal
+from ozmimic.auth.roles import Role
+from ozmimic.db.session import SessionDep
+from ozmimic.errors import Forbidden, NotAuthenticated
+from ozmimic.settings import Settings
+
+SESSION_COOKIE = "ozmimic_session"
+CSRF_COOKIE = "ozmimic_csrf"
+CSRF_HEADER = "X-CSRF-Token"
+SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+
+
+def _settings(request: Request) -> Settings:
+    settings: Settings = request.app.state.settings
+    return settings
+
+
+def get_principal(request: Request, session: SessionDep) -> Principal:
+    authorization = request.headers.get("authorization")
+    if authorization:
+        scheme, _, token = authorization.partition(" ")
+        if scheme.lower() != "bearer" or not token.strip():
+            raise NotAuthenticated("Authorization header must be 'Bearer <token>'")
+        principal = service.principal_from_bearer(session, token.strip())
+    else:
+        cookie_value = request.cookies.get(SESSION_COOKIE)
+        if not cookie_value:
+            raise NotAuthenticated("log in or send 'Authorization: Bearer <token>'")
+        principal, digest = service.principal_from_cookie(session, cookie_value)
+        if request.method not in SAFE_METHODS:
+            _check_csrf(request, digest)
+    request.state.principal = principal
+    return principal
+
+
+def _check_csrf(request: Request, session_digest: str) -> None:
+    sent = request.headers.get(CSRF_HEADER, "")
+    cookie = request.cookies.get(CSRF_COOKIE, "")
+    expected = security.csrf_token_for(_settings(request).secret_key, session_digest)
+    if not sent or not hmac.compare_digest(sent, cookie) or not hmac.compare_digest(sent, expected):
+        raise Forbidden(
+            f"missing or wrong {CSRF_HEADER} header (copy it from the {CSRF_COOKIE} cookie)",
+            field=CSRF_HEADER,
+        )
+
+
+CurrentPrincipal = Annotated[Principal, Depends(get_principal)]
+
+
+class RequireRole:
+    """Dependency admitting the named roles (admin is always admitted)."""
+
+    def __init__(self, *roles: Role) -> None:
+        self.roles = frozenset(roles) | {"admin"}
+
+    def __call__(self, principal: CurrentPrincipal) -> Principal:
+        if principal.role not in self.roles:
+            allowed = ", ".join(sorted(self.roles))
+            raise Forbidden(f"role {principal.role!r} may not do this (allowed: {allowed})")
+        return principal
+
+
+AnyRole = Annotated[Principal, Depends(RequireRole("robot", "wizard", "researcher"))]
+People = Annotated[Principal, Depends(RequireRole("wizard", "researcher"))]
+Robots = Annotated[Principal, Depends(RequireRole("robot"))]
+Wizards = Annotated[Principal, Depends(RequireRole("wizard"))]
+Researchers = Annotated[Principal, Depends(RequireRole("researcher"))]
+Admins = Annotated[Principal, Depends(RequireRole())]

@@ -1,0 +1,83 @@
+"""Request and response bodies of the auth area."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from ozmimic.auth.roles import Role
+
+USERNAME_PATTERN = r"^[A-Za-z0-9_.@-]{1,64}$"
+
+
+class LoginRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    username: str = Field(min_length=1, max_length=64)
+    password: str = Field(min_length=1, max_length=256)
+
+
+class MeResponse(BaseModel):
+    kind: str = Field(description="'user' for people, 'token' for robots and scripts")
+    name: str
+    role: Role
+    robot: str | None = None
+
+
+class LoginResponse(BaseModel):
+    user: MeResponse
+    csrf_token: str = Field(description="Send it back as the X-CSRF-Token header")
+
+
+class TokenCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(min_length=1, max_length=128)
+    role: Role
+    robot: str | None = Field(
+        default=None,
+        min_length=1,
+        max_length=128,
+        description="Required for role robot: the only robot whose dialogs it may act on",
+    )
+
+
+class TokenInfo(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    name: str
+    role: Role
+    robot: str | None
+    prefix: str
+    created_at: datetime
+    last_used_at: datetime | None
+    revoked_at: datetime | None
+
+
+class TokenCreated(TokenInfo):
+    token: str = Field(description="Shown once; only its sha256 is stored")
+
+
+class UserCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    username: str = Field(pattern=USERNAME_PATTERN)
+    password: str = Field(min_length=8, max_length=256)
+    role: Role
+
+
+class UserInfo(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    username: str
+    role: Role
+    is_active: bool
+    created_at: datetime
+
+
+class AuditEntryInfo(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    at: datetime
+    actor: str
+    action: str
+    target: str | None
+    detail: dict[str, object]

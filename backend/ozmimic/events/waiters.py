@@ -1,0 +1,49 @@
+"""Long-poll wake-ups: a robot waiting for turn t's act sleeps on a future, not a loop."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from collections import defaultdict
+
+
+class DialogWaiters:
+    """Futures per dialog, resolved (thread-safely) when something about the dialog changes."""
+
+    def __init__(self) -> None:
+        self._waiters: dict[int, set[asyncio.Future[None]]] = defaultdict(set)
+        self._lock = threading.Lock()
+        self._loop: asyncio.AbstractEventLoop | None = None
+
+    def bind(self, loop: asyncio.AbstractEventLoop) -> None:
+        self._loop = loop
+
+    def register(self, dialog_id: int) -> asyncio.Future[None]:
+        """Register before checking the database so a change in between is not missed."""
+        future: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        with self._lock:
+            self._waiters[dialog_id].add(future)
+        return future
+
+    def unregister(self, dialog_id: int, future: asyncio.Future[None]) -> None:
+        with self._lock:
+            waiters = self._waiters.get(dialog_id)
+            if waiters is not None:
+                waiters.discard(future)
+                if not waiters:
+                    del self._waiters[dialog_id]
+
+    def notify(self, dialog_id: int) -> None:
+        """Callable from any thread."""
+        with self._lock:
+            futures = list(self._waiters.pop(dialog_id, ()))
+        loop = self._loop
+        if not futures or loop is None or loop.is_closed():
+            return
+        loop.call_soon_threadsafe(_resolve_all, futures)
+
+
+def _resolve_all(futures: list[asyncio.Future[None]]) -> None:
+    for future in futures:
+        if not future.done():
+            future.set_result(None)

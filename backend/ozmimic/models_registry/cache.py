@@ -1,0 +1,93 @@
+"""The active model (θ, tracker, policy) cached in-process and swapped atomically.
+
+Every turn asks the database which version is active (one primary-key read), so a version
+activated by another process is picked up on the next turn.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+from sqlalchemy.orm import Session
+
+from ozmimic.domain import Domain
+from ozmimic.errors import Unavailable
+from ozmimic.models import ModelVersion
+from ozmimic.models_registry.repository import ModelVersionRepository
+
+
+@dataclass(frozen=True)
+class LoadedModel:
+    """An immutable bundle: replacing the reference is the atomic swap."""
+
+    version_id: int
+    model: Any  # ozmimic.belief.DialogModel
+    tracker: Any  # ozmimic.belief.BeliefTracker
+    policy: Any | None  # ozmimic.policy.ImitationPolicy
+
+    def suggest(self, features: Any, k: int = 3) -> dict[str, Any] | None:
+        """The policy's suggestion for φ(b), or None while no policy is trained."""
+        if self.policy is None:
+            return None
+        ranking = [(str(act), float(p)) for act, p in self.policy.rank(features, k=k)]
+        if not ranking:
+            return None
+        return {
+            "action": ranking[0][0],
+            "confidence": ranking[0][1],
+            "ranking": [{"action": act, "p": p} for act, p in ranking],
+        }
+
+
+def build_loaded_model(version: ModelVersion, domain: Domain) -> LoadedModel:
+    from ozmimic.belief import BeliefTracker, DialogModel
+
+    model = DialogModel.from_dict(version.theta, domain)
+    policy = None
+    if version.policy:
+        from ozmimic.policy import ImitationPolicy
+
+        policy = ImitationPolicy.from_dict(version.policy)
+    return LoadedModel(version.id, model, BeliefTracker(model), policy)
+
+
+class ActiveModelCache:
+    """Thread-safe cache of the active version; at most one load at a time."""
+
+    def __init__(self, domain: Domain) -> None:
+        self.domain = domain
+        self._current: LoadedModel | None = None
+        self._by_id: dict[int, LoadedModel] = {}
+        self._lock = threading.Lock()
+
+    def peek(self) -> LoadedModel | None:
+        return self._current
+
+    def get(self, session: Session) -> LoadedModel:
+        repository = ModelVersionRepository(session)
+        active_id = repository.active_id()
+        if active_id is None:
+            raise Unavailable("no model version is active; run `ozmimic db upgrade` and serve")
+        current = self._current
+        if current is not None and current.version_id == active_id:
+            return current
+        loaded = self.version(session, active_id)
+        self._current = loaded
+        return loaded
+
+    def version(self, session: Session, version_id: int) -> LoadedModel:
+        with self._lock:
+            cached = self._by_id.get(version_id)
+            if cached is not None:
+                return cached
+            row = ModelVersionRepository(session).get(version_id)
+            if row is None:
+                raise Unavailable(f"model version {version_id} is missing")
+            loaded = build_loaded_model(row, self.domain)
+            # Keep a few recent versions only: they are small, but retraining never stops.
+            if len(self._by_id) >= 4:
+                self._by_id.pop(next(iter(self._by_id)))
+            self._by_id[version_id] = loaded
+            return loaded

@@ -1,0 +1,41 @@
+"""Every query on model versions and the active-model pointer."""
+
+from __future__ import annotations
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from ozmimic.db.base import utcnow
+from ozmimic.models import ActiveModel, ModelVersion
+
+
+class ModelVersionRepository:
+    def __init__(self, session: Session) -> None:
+        self.session = session
+
+    def active_id(self) -> int | None:
+        return self.session.scalar(select(ActiveModel.model_version_id).where(ActiveModel.id == 1))
+
+    def get(self, version_id: int) -> ModelVersion | None:
+        return self.session.get(ModelVersion, version_id)
+
+    def list(self) -> list[ModelVersion]:
+        return list(self.session.scalars(select(ModelVersion).order_by(ModelVersion.id)))
+
+    def count(self) -> int:
+        return len(self.session.scalars(select(ModelVersion.id)).all())
+
+    def add(self, version: ModelVersion) -> ModelVersion:
+        self.session.add(version)
+        self.session.flush()
+        return version
+
+    def set_active(self, version_id: int, actor: str) -> None:
+        pointer = self.session.get(ActiveModel, 1)
+        if pointer is None:
+            self.session.add(ActiveModel(id=1, model_version_id=version_id, activated_by=actor))
+        else:
+            pointer.model_version_id = version_id
+            pointer.activated_by = actor
+            pointer.activated_at = utcnow()
+        self.session.flush()

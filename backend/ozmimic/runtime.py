@@ -1,0 +1,42 @@
+"""Process-wide state of a running service, built in the app's lifespan."""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from typing import Annotated
+
+from fastapi import Depends, Request
+from sqlalchemy import Engine
+from sqlalchemy.orm import Session, sessionmaker
+
+from ozmimic.auth.limiter import LoginRateLimiter
+from ozmimic.domain import Domain
+from ozmimic.events.bus import EventBus
+from ozmimic.events.waiters import DialogWaiters
+from ozmimic.models_registry.cache import ActiveModelCache
+from ozmimic.settings import Settings
+
+
+@dataclass
+class Runtime:
+    """Everything a request may need besides its own database session."""
+
+    settings: Settings
+    domain: Domain
+    engine: Engine
+    sessionmaker: sessionmaker[Session]
+    read_sessionmaker: sessionmaker[Session]
+    models: ActiveModelCache
+    bus: EventBus
+    waiters: DialogWaiters
+    login_limiter: LoginRateLimiter
+    retrain_lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+def get_runtime(request: Request) -> Runtime:
+    runtime: Runtime = request.app.state.runtime
+    return runtime
+
+
+RuntimeDep = Annotated[Runtime, Depends(get_runtime)]
