@@ -1,0 +1,170 @@
+"""A dialog filtered turn by turn equals pgmpy on the network unrolled over the dialog."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+from pgmpy.factors.discrete import TabularCPD
+from pgmpy.inference import VariableElimination
+from pgmpy.models import DiscreteBayesianNetwork
+from tests.unit.belief.belief_helpers import random_evidence, reference_likelihood
+
+from ozmimic.belief import DialogModel, Evidence
+from ozmimic.domain import PREVIOUS_PREFIX, Domain
+
+logging.getLogger("pgmpy").setLevel(logging.ERROR)
+
+
+def unrolled_network(
+    domain: Domain, model: DialogModel, lambdas: list[dict[tuple, float] | None]
+) -> DiscreteBayesianNetwork:
+    """Slices 1..T after a slice 0 holding only the carried variables' initial values."""
+
+    def node(parent: str, t: int) -> str:
+        if parent.startswith(PREVIOUS_PREFIX):
+            return f"{parent.removeprefix(PREVIOUS_PREFIX)}_{t - 1}"
+        return f"{parent}_{t}"
+
+    carried = sorted(
+        {
+            p.removeprefix(PREVIOUS_PREFIX)
+            for v in domain.variables.values()
+            for p in v.parents
+            if p.startswith(PREVIOUS_PREFIX)
+        }
+    )
+    net = DiscreteBayesianNetwork()
+    cpds = []
+    for name in carried:
+        states = list(domain.variables[name].states)
+        net.add_node(f"{name}_0")
+        cpds.append(
+            TabularCPD(
+                f"{name}_0",
+                len(states),
+                model.initial[name].reshape(-1, 1).tolist(),
+                state_names={f"{name}_0": states},
+            )
+        )
+    action = domain.action_variable
+    observed = [v for v in domain.variables.values() if v.kind == "observation"]
+    for t, lam in enumerate(lambdas, start=1):
+        net.add_node(f"a_{t}")
+        cpds.append(
+            TabularCPD(
+                f"a_{t}",
+                action.cardinality,
+                [[1 / action.cardinality]] * action.cardinality,
+                state_names={f"a_{t}": list(action.states)},
+            )
+        )
+        for spec in model.tabular_cpds():
+            var = domain.variables[spec["variable"]]
+            parents = [node(p, t) for p in var.parents]
+            for parent in parents:
+                net.add_edge(parent, f"{var.name}_{t}")
+            state_names = {f"{var.name}_{t}": list(var.states)}
+            for p, n in zip(var.parents, parents, strict=True):
+                state_names[n] = list(domain.variables[p.removeprefix(PREVIOUS_PREFIX)].states)
+            cpds.append(
+                TabularCPD(
+                    f"{var.name}_{t}",
+                    var.cardinality,
+                    spec["values"],
+                    evidence=parents,
+                    evidence_card=spec["evidence_card"],
+                    state_names=state_names,
+                )
+            )
+        if lam is None:
+            continue
+        obs_nodes = [f"{v.name}_{t}" for v in observed]
+        for n in obs_nodes:
+            net.add_edge(n, f"e_{t}")
+        keys = list(lam)  # itertools.product order == pgmpy column order (last fastest)
+        values = np.array([lam[k] for k in keys]) / max(lam.values())
+        cpds.append(
+            TabularCPD(
+                f"e_{t}",
+                2,
+                [(1 - values).tolist(), values.tolist()],
+                evidence=obs_nodes,
+                evidence_card=[v.cardinality for v in observed],
+                state_names={
+                    f"e_{t}": ["0", "1"],
+                    **{f"{v.name}_{t}": list(v.states) for v in observed},
+                },
+            )
+        )
+    net.add_cpds(*cpds)
+    net.check_model()
+    return net
+
+
+def compare_dialog(museum, model, tracker, acts, evidence, hard_as_pgmpy_evidence=False):
+    lambdas = [
+        None if hard_as_pgmpy_evidence else reference_likelihood(museum, ev, act)
+        for act, ev in zip(acts, evidence, strict=True)
+    ]
+    net = unrolled_network(museum, model, lambdas)
+    engine = VariableElimination(net)
+    posteriors = tracker.filter(acts, evidence)
+    state = tracker.initial_state()
+    hidden = [v.name for v in museum.variables.values() if v.is_hidden]
+    queried = hidden + [v.name for v in museum.variables.values() if v.kind == "observation"]
+    carried = [v.name for v in tracker.compiled.layout.carried]
+    for t in range(1, len(acts) + 1):
+        state, _ = tracker.update(state, acts[t - 1], evidence[t - 1])
+        given: dict[str, str] = {}
+        for s in range(1, t + 1):
+            given[f"a_{s}"] = museum.summary_name_of(acts[s - 1])
+            if hard_as_pgmpy_evidence:
+                ev = evidence[s - 1]
+                given.update(
+                    {
+                        f"o_more_{s}": ev.o_more,
+                        f"o_quest_{s}": ev.o_quest,
+                        f"o_att_{s}": "true" if ev.attention else "false",
+                    }
+                )
+            else:
+                given[f"e_{s}"] = "1"
+        names = [f"{n}_{t}" for n in queried if f"{n}_{t}" not in given]
+        factors = engine.query(names, evidence=given, joint=False, show_progress=False)
+        for name in queried:
+            if f"{name}_{t}" in given:
+                continue
+            f = factors[f"{name}_{t}"]
+            expected = [f.get_value(**{f"{name}_{t}": s}) for s in museum.variables[name].states]
+            ours = list(posteriors[t].marginals[name].values())
+            np.testing.assert_allclose(ours, expected, rtol=0, atol=1e-9, err_msg=f"{name}@{t}")
+        joint = engine.query(
+            [f"{n}_{t}" for n in carried], evidence=given, joint=True, show_progress=False
+        )
+        joint.normalize()
+        order = [joint.variables.index(f"{n}_{t}") for n in carried]
+        np.testing.assert_allclose(
+            state.joint, np.transpose(joint.values, order).ravel(), rtol=0, atol=1e-9
+        )
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_random_short_dialogs_equal_the_unrolled_network(museum, model, tracker, seed) -> None:
+    rng = np.random.default_rng(seed)
+    length = 3 if seed < 3 else 4
+    acts = [museum.system_act_names[rng.integers(9)] for _ in range(length)]
+    evidence = [random_evidence(rng, museum) for _ in range(length)]
+    compare_dialog(museum, model, tracker, acts, evidence)
+
+
+def test_hard_evidence_as_pgmpy_evidence(museum, model, tracker) -> None:
+    acts = ["present", "offer_more", "offer_questions", "respond_on-topic"]
+    evidence = [
+        Evidence(o_more="nothingSaid", o_quest="nothingSaid", attention=True),
+        Evidence(o_more="more", o_quest="nothingSaid", attention=False),
+        Evidence(o_more="nothingSaid", o_quest="onTopic", attention=True),
+        Evidence(o_more="noMore", o_quest="nothingSaid", attention=False),
+    ]
+    compare_dialog(museum, model, tracker, acts, evidence, hard_as_pgmpy_evidence=True)
