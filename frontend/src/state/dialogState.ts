@@ -120,6 +120,8 @@ function applyObservation(
 ): DialogView {
   const turns = withTurn(dialog.turns, turn, { observation, belief });
   const nextTurn = done ? turn : turn + 1;
+  const known = turns.find((t) => t.turn === nextTurn)?.suggestion ?? null;
+  suggestion = suggestion ?? known;
   return {
     ...dialog,
     turns: done ? turns : withTurn(turns, nextTurn, { suggestion }),
@@ -137,6 +139,10 @@ function reduceEvent(state: DialogConsoleState, event: ConsoleEvent): DialogCons
   switch (event.type) {
     case "decision":
       next = applyDecision(dialog, event.turn, event.action, event.speechAct, event.source);
+      if (event.label) next = { ...next, turns: withTurn(next.turns, event.turn, { label: event.label }) };
+      break;
+    case "label":
+      next = { ...dialog, turns: withTurn(dialog.turns, event.turn, { label: event.label }) };
       break;
     case "observation":
       // The observation of an already finished turn is a replay (e.g. after a reconnect).
@@ -144,10 +150,11 @@ function reduceEvent(state: DialogConsoleState, event: ConsoleEvent): DialogCons
       next = applyObservation(dialog, event.turn, event.observation, event.belief, event.suggestion, event.done);
       break;
     case "suggestion":
-      if (event.turn !== dialog.turn) return state;
+      // The next turn's suggestion may arrive before the observation that opens that turn.
+      if (event.turn < dialog.turn) return state;
       next = {
         ...dialog,
-        suggestion: event.suggestion,
+        suggestion: event.turn === dialog.turn ? event.suggestion : dialog.suggestion,
         turns: withTurn(dialog.turns, event.turn, { suggestion: event.suggestion }),
       };
       break;

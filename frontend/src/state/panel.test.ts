@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { buttonForKey, rankOf, shortcutMap } from "./panel";
+import { assignShortcuts, buttonForKey, rankOf, shortcutMap } from "./panel";
 import { timelineRows } from "./timeline";
 import { openDialog, suggestion } from "./fixtures.test-helpers";
 import type { DomainView } from "./types";
@@ -33,6 +33,18 @@ describe("shortcuts", () => {
     const map = shortcutMap(domain);
     expect(buttonForKey(map, key("e", { ctrlKey: true }))).toBeNull();
     expect(buttonForKey(map, key("e", { inTextField: true }))).toBeNull();
+  });
+});
+
+describe("assignShortcuts", () => {
+  it("keeps the domain's keys, frees duplicates and gives every button a distinct key", () => {
+    const assigned = assignShortcuts(domain);
+    const keys = assigned.panel.flatMap((g) => g.buttons.map((b) => b.shortcut));
+    expect(keys[0]).toBe("p");
+    expect(keys[2]).toBe("e");
+    expect(keys[1]).toBe("1");
+    expect(new Set(keys).size).toBe(keys.length);
+    expect(keys.every((k) => k.length === 1)).toBe(true);
   });
 });
 

@@ -7,8 +7,38 @@ export interface KeyBinding {
   button: PanelButtonView;
 }
 
-/** Lower-cased shortcut → button. A key bound twice keeps its first button, so the panel
- * never fires something the wizard cannot see on the key cap. */
+/** Keys the console keeps for itself: Escape cancels the countdown, Enter accepts. */
+const RESERVED = new Set(["escape", "enter", " ", "tab"]);
+const SPARE_KEYS = "1234567890bcdghijklnstuvwyz".split("");
+
+/**
+ * Give every button a key: the domain's shortcut where it has one (first binding wins, so the
+ * key cap never lies), and for the rest the next spare key in panel order, so the same domain
+ * always yields the same keys.
+ */
+export function assignShortcuts(domain: DomainView): DomainView {
+  const used = new Set<string>();
+  const groups = domain.panel.map((group) => ({
+    ...group,
+    buttons: group.buttons.map((button) => {
+      const key = button.shortcut.trim().toLowerCase();
+      if (key && !used.has(key) && !RESERVED.has(key)) {
+        used.add(key);
+        return { ...button, shortcut: key };
+      }
+      return { ...button, shortcut: "" };
+    }),
+  }));
+  const spare = SPARE_KEYS.filter((k) => !used.has(k));
+  for (const group of groups) {
+    for (const button of group.buttons) {
+      if (!button.shortcut) button.shortcut = spare.shift() ?? "";
+    }
+  }
+  return { ...domain, panel: groups };
+}
+
+/** Lower-cased shortcut → button (after assignShortcuts every key is unique). */
 export function shortcutMap(domain: DomainView): Map<string, PanelButtonView> {
   const map = new Map<string, PanelButtonView>();
   for (const group of domain.panel) {

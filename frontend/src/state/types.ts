@@ -109,7 +109,19 @@ export interface DialogSummary {
 export type ConsoleEvent =
   | { type: "dialog.opened"; dialogId: string; summary: DialogSummary }
   | { type: "dialog.ended"; dialogId: string }
-  | { type: "decision"; dialogId: string; turn: number; action: string; speechAct: string | null; source: Source }
+  | {
+      type: "decision";
+      dialogId: string;
+      turn: number;
+      action: string;
+      speechAct: string | null;
+      source: Source;
+      /** The teacher's label of the turn, when this decision carried one. */
+      label?: string | null;
+      /** False when the act that runs is the policy's and the wizard's choice is only a label. */
+      executed?: boolean;
+    }
+  | { type: "label"; dialogId: string; turn: number; label: string | null }
   | {
       type: "observation";
       dialogId: string;

@@ -1,0 +1,195 @@
+"""Demo robots: background threads that play robot + visitor through the real REST API."""
+
+from __future__ import annotations
+
+import secrets
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import httpx
+import numpy as np
+from sqlalchemy.orm import Session, sessionmaker
+
+from ozmimic.auth import service as auth_service
+from ozmimic.belief import Evidence
+from ozmimic.demo.schemas import DemoVisitorCreate, DemoVisitorOut
+from ozmimic.errors import ServiceError
+from ozmimic.sim.recognizer import Recognizer
+from ozmimic.sim.users import make_user
+
+# Long-poll window of one next-action request; the thread re-polls until it is told to stop.
+POLL_SECONDS = 20
+# A demo nobody attends to must not live for ever (and keep its robot token valid).
+MAX_IDLE_SECONDS = 15 * 60
+MAX_TURNS = 100
+START_TIMEOUT_SECONDS = 15.0
+
+
+class DemoStartFailed(ServiceError):
+    status_code = 503
+    code = "demo_start_failed"
+
+
+def observation_body(turn: int, evidence: Evidence) -> dict[str, Any]:
+    """An `Evidence` as the robot contract's observation JSON (n-best dict → [{act, p}])."""
+    data = evidence.to_dict()
+    body: dict[str, Any] = {"turn": turn}
+    user_act = data.get("user_act")
+    if isinstance(user_act, Mapping):
+        total = sum(user_act.values())
+        body["user_act"] = [{"act": act, "p": p / total} for act, p in user_act.items()]
+    elif user_act is not None:
+        body["user_act"] = user_act
+    if data.get("attention") is not None:
+        body["attention"] = data["attention"]
+    return body
+
+
+@dataclass
+class DemoRobot:
+    """One simulated robot with one simulated visitor, driving one dialog to its end."""
+
+    base_url: str
+    token: str
+    robot: str
+    request: DemoVisitorCreate
+    http_timeout: float = POLL_SECONDS + 15
+    dialog_id: int | None = None
+    status: str = "starting"
+    turns: int = 0
+    error: str | None = None
+    ready: threading.Event = field(default_factory=threading.Event)
+    stop_event: threading.Event = field(default_factory=threading.Event)
+    on_exit: list[Any] = field(default_factory=list)
+
+    def out(self) -> DemoVisitorOut:
+        status = self.status if self.status != "starting" else "running"
+        return DemoVisitorOut(
+            dialog_id=self.dialog_id or 0,
+            robot=self.robot,
+            user_type=self.request.user_type,
+            mode=self.request.mode,
+            status=status,
+            turns=self.turns,
+            error=self.error,
+        )
+
+    def start(self) -> threading.Thread:
+        thread = threading.Thread(target=self.run, name=f"demo-{self.robot}", daemon=True)
+        thread.start()
+        return thread
+
+    def run(self) -> None:
+        try:
+            with httpx.Client(
+                base_url=self.base_url,
+                headers={"Authorization": f"Bearer {self.token}"},
+                timeout=self.http_timeout,
+            ) as http:
+                self._open(http)
+                self._drive(http)
+        except Exception as error:  # the thread's last word must reach the console
+            self.status, self.error = "failed", f"{type(error).__name__}: {error}"
+        finally:
+            self.ready.set()
+            for callback in self.on_exit:
+                callback(self)
+
+    def _open(self, http: httpx.Client) -> None:
+        body: dict[str, Any] = {
+            "robot": self.robot,
+            "mode": self.request.mode,
+            "metadata": {"demo": True, "user_type": self.request.user_type},
+        }
+        if self.request.beta is not None:
+            body["beta"] = self.request.beta
+        response = http.post(
+            "/api/v1/dialogs", json=body, headers={"Idempotency-Key": f"{self.robot}-open"}
+        )
+        response.raise_for_status()
+        self.dialog_id = int(response.json()["id"])
+        self.status = "running"
+        self.ready.set()
+
+    def _drive(self, http: httpx.Client) -> None:
+        seed = self.request.seed if self.request.seed is not None else secrets.randbits(31)
+        rng = np.random.default_rng(seed)
+        visitor = make_user(self.request.user_type, rng)
+        recognizer = Recognizer(rng)
+        path = f"/api/v1/dialogs/{self.dialog_id}"
+        idle_since = time.monotonic()
+        while not self.stop_event.is_set():
+            response = http.get(f"{path}/next-action", params={"wait": POLL_SECONDS})
+            if response.status_code == 204:
+                if time.monotonic() - idle_since > MAX_IDLE_SECONDS or self.turns >= MAX_TURNS:
+                    http.post(f"{path}/end", json={"reason": "demo_idle"})
+                    break
+                continue
+            if response.status_code in (404, 409, 410):
+                break  # ended elsewhere (the wizard, an admin)
+            response.raise_for_status()
+            action = response.json()
+            turn, act = int(action["turn"]), str(action["action"])
+            # The robot speaks; a stop request cuts the wait short.
+            if self.stop_event.wait(self.request.pace_seconds):
+                break
+            evidence = recognizer.observe(visitor.respond(act), act)
+            posted = http.post(
+                f"{path}/observations",
+                json=observation_body(turn, evidence),
+                headers={"Idempotency-Key": f"{self.robot}-turn-{turn}"},
+            )
+            posted.raise_for_status()
+            self.turns += 1
+            idle_since = time.monotonic()
+            if posted.json().get("done"):
+                break
+        self.status = "stopped" if self.stop_event.is_set() else "finished"
+
+
+class DemoVisitors:
+    """The demo robots of this process; each gets its own robot token, revoked at its end."""
+
+    def __init__(self, sessions: sessionmaker[Session]) -> None:
+        self._sessions = sessions
+        self._robots: dict[int, DemoRobot] = {}
+        self._lock = threading.Lock()
+
+    def start(self, base_url: str, request: DemoVisitorCreate, actor: str) -> DemoRobot:
+        robot = f"demo-{request.user_type}-{secrets.token_hex(3)}"
+        with self._sessions.begin() as session:
+            record, token = auth_service.create_token(
+                session, f"demo visitor {robot}", "robot", robot, actor=actor
+            )
+            token_id = record.id
+        demo = DemoRobot(base_url=base_url, token=token, robot=robot, request=request)
+        demo.on_exit.append(lambda d: self._finished(d, token_id, actor))
+        demo.start()
+        if not demo.ready.wait(START_TIMEOUT_SECONDS) or demo.dialog_id is None:
+            demo.stop_event.set()
+            raise DemoStartFailed(f"the demo robot could not open a dialog: {demo.error}")
+        with self._lock:
+            self._robots[demo.dialog_id] = demo
+        return demo
+
+    def list(self) -> list[DemoRobot]:
+        with self._lock:
+            return list(self._robots.values())
+
+    def stop(self, dialog_id: int) -> DemoRobot | None:
+        with self._lock:
+            demo = self._robots.get(dialog_id)
+        if demo is not None:
+            demo.stop_event.set()
+        return demo
+
+    def _finished(self, demo: DemoRobot, token_id: int, actor: str) -> None:
+        # The token dies with its robot: a demo leaves no valid credentials behind.
+        try:
+            with self._sessions.begin() as session:
+                auth_service.revoke_token(session, token_id, actor)
+        except Exception as error:
+            demo.error = demo.error or f"token not revoked: {error}"

@@ -1,0 +1,174 @@
+/** Wire format (generated from the service's OpenAPI schema) → the console's view types. */
+import type { components } from "./schema";
+import type {
+  Belief,
+  ConsoleEvent,
+  DialogSummary,
+  DialogView,
+  DomainView,
+  Mode,
+  ObservationView,
+  RankedAct,
+  Source,
+  SuggestionView,
+  TurnView,
+} from "../state/types";
+
+type Schemas = components["schemas"];
+export type WireDialog = Schemas["DialogOut"];
+export type WireDialogDetail = Schemas["DialogDetail"];
+export type WireTurn = Schemas["TurnOut"];
+export type WireSuggestion = Schemas["Suggestion"];
+export type WireDomain = Schemas["DomainInfo"];
+
+export function adaptSuggestion(s: WireSuggestion | null | undefined): SuggestionView | null {
+  if (!s) return null;
+  return { action: s.action, confidence: s.confidence, ranking: s.ranking.map((r) => ({ action: r.action, p: r.p })) };
+}
+
+const asNumber = (v: unknown): number | null => (typeof v === "number" && Number.isFinite(v) ? v : null);
+
+/** The robot's raw observation JSON ({user_act, attention, …}) as an n-best list + attention. */
+export function adaptObservation(raw: Record<string, unknown> | null | undefined): ObservationView | null {
+  if (!raw) return null;
+  const userAct = raw["user_act"];
+  let userActs: RankedAct[] = [];
+  if (typeof userAct === "string") userActs = [{ action: userAct, p: 1 }];
+  else if (Array.isArray(userAct)) {
+    userActs = userAct
+      .map((item: unknown) => {
+        const o = item as { act?: unknown; p?: unknown };
+        return typeof o.act === "string" ? { action: o.act, p: asNumber(o.p) ?? 0 } : null;
+      })
+      .filter((x): x is RankedAct => x !== null);
+  }
+  const attention = raw["attention"];
+  return {
+    userActs,
+    attention: typeof attention === "boolean" ? (attention ? 1 : 0) : asNumber(attention),
+  };
+}
+
+export function adaptTurn(t: WireTurn): TurnView {
+  return {
+    turn: t.turn,
+    action: t.act ?? null,
+    speechAct: t.speech_act ?? null,
+    source: (t.source ?? null) as Source | null,
+    suggestion: adaptSuggestion(t.suggestion),
+    label: t.label ?? null,
+    labelReason: t.label_reason ?? null,
+    observation: adaptObservation(t.observation as Record<string, unknown> | null),
+    belief: (t.belief ?? null) as Belief | null,
+  };
+}
+
+export function adaptDialog(d: WireDialogDetail): DialogView {
+  return {
+    id: String(d.id),
+    robot: d.robot,
+    mode: d.mode as Mode,
+    beta: d.mode === "dagger" ? d.beta : null,
+    turn: d.turn,
+    belief: d.belief as Belief,
+    suggestion: adaptSuggestion(d.suggestion),
+    turns: d.turns.map(adaptTurn),
+    done: d.status === "ended",
+  };
+}
+
+export function adaptSummary(d: WireDialog): DialogSummary {
+  return { id: String(d.id), robot: d.robot, mode: d.mode as Mode, turn: d.turn, done: d.status === "ended" };
+}
+
+export function adaptDomain(d: WireDomain): DomainView {
+  return {
+    name: d.name,
+    systemActs: d.system_acts.map((a) => ({
+      name: a.name,
+      label: a.label,
+      summary: a.summary,
+      shortcut: a.shortcut ?? "",
+      description: a.description ?? "",
+    })),
+    userActs: d.user_acts.map((a) => a.name),
+    panel: d.panel.map((g) => ({
+      title: g.title,
+      summary: g.summary ?? 0,
+      buttons: g.buttons.map((b) => ({ id: b.id, act: b.act, text: b.text, shortcut: b.shortcut ?? "" })),
+    })),
+    variables: d.variables.map((v) => ({ name: v.name, kind: v.kind, states: [...v.states] })),
+    endAct: d.end_act,
+  };
+}
+
+interface WireEvent {
+  type?: unknown;
+  dialog_id?: unknown;
+  turn?: unknown;
+  robot?: unknown;
+  payload?: Record<string, unknown>;
+}
+
+/** A stream event → ConsoleEvent, or null for events the console does not use. */
+export function adaptEvent(raw: unknown): ConsoleEvent | null {
+  const e = raw as WireEvent;
+  if (!e || typeof e.type !== "string") return null;
+  const payload = e.payload ?? {};
+  const dialogId = e.dialog_id === null || e.dialog_id === undefined ? "" : String(e.dialog_id);
+  const turn = asNumber(e.turn) ?? asNumber(payload["turn"]) ?? 0;
+  switch (e.type) {
+    case "dialog.opened": {
+      const opened = (payload["dialog"] ?? payload) as Partial<WireDialog>;
+      return {
+        type: "dialog.opened",
+        dialogId,
+        summary: {
+          id: dialogId,
+          robot: String(e.robot ?? opened.robot ?? ""),
+          mode: (opened.mode as Mode) ?? "wizard",
+          turn: asNumber(opened.turn) ?? 1,
+          done: false,
+        },
+      };
+    }
+    case "dialog.ended":
+      return { type: "dialog.ended", dialogId };
+    case "decision":
+      return {
+        type: "decision",
+        dialogId,
+        turn,
+        action: String(payload["action"] ?? ""),
+        speechAct: typeof payload["speech_act"] === "string" ? payload["speech_act"] : null,
+        source: (payload["source"] as Source) ?? "wizard",
+        label: typeof payload["label"] === "string" ? payload["label"] : null,
+        executed: payload["executed"] !== false,
+      };
+    case "observation":
+      return {
+        type: "observation",
+        dialogId,
+        turn,
+        observation: adaptObservation(payload["observation"] as Record<string, unknown>) ?? { userActs: [], attention: null },
+        belief: (payload["belief"] ?? {}) as Belief,
+        suggestion: adaptSuggestion(payload["suggestion"] as WireSuggestion | null),
+        done: payload["done"] === true,
+      };
+    case "label":
+      return { type: "label", dialogId, turn, label: typeof payload["label"] === "string" ? payload["label"] : null };
+    case "suggestion":
+      return { type: "suggestion", dialogId, turn, suggestion: adaptSuggestion(payload["suggestion"] as WireSuggestion | null) };
+    case "mode":
+      return {
+        type: "mode",
+        dialogId,
+        mode: (payload["mode"] as Mode) ?? "wizard",
+        beta: asNumber(payload["beta"]),
+      };
+    case "model.activated":
+      return { type: "model.activated", version: String(payload["version"] ?? payload["id"] ?? "") };
+    default:
+      return null;
+  }
+}

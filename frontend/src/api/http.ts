@@ -1,0 +1,137 @@
+/**
+ * The ConsoleApi over HTTP: the typed openapi-fetch client, the session cookie, and the CSRF
+ * header every state-changing cookie request needs (double submit: read from its cookie).
+ */
+import createClient, { type Middleware } from "openapi-fetch";
+import type { paths } from "./schema";
+import { adaptDialog, adaptDomain, adaptSummary } from "./adapt";
+import { ApiError, type ConsoleApi, type DemoUserType, type DemoVisitor, type Me } from "./api";
+import type { QueuedDecision, SendOutcome } from "../state/outbox";
+import type { Mode } from "../state/types";
+
+const CSRF_COOKIE = "ozmimic_csrf";
+const CSRF_HEADER = "X-CSRF-Token";
+
+function readCookie(name: string): string | null {
+  const prefix = `${name}=`;
+  for (const part of document.cookie.split(";")) {
+    const item = part.trim();
+    if (item.startsWith(prefix)) return decodeURIComponent(item.slice(prefix.length));
+  }
+  return null;
+}
+
+const csrf: Middleware = {
+  onRequest({ request }) {
+    if (request.method !== "GET" && request.method !== "HEAD") {
+      const token = readCookie(CSRF_COOKIE);
+      if (token) request.headers.set(CSRF_HEADER, token);
+    }
+    return request;
+  },
+};
+
+/** The service's error bodies name the problem; show that, not a status code. */
+function messageOf(error: unknown, status: number): string {
+  const body = error as { detail?: unknown; message?: unknown; error?: { message?: unknown } } | undefined;
+  const text = body?.error?.message ?? body?.message ?? body?.detail;
+  if (typeof text === "string") return text;
+  if (text !== undefined) return JSON.stringify(text);
+  return `HTTP ${status}`;
+}
+
+function fail(error: unknown, response: Response): never {
+  throw new ApiError(response.status, messageOf(error, response.status));
+}
+
+export function createHttpApi(baseUrl = ""): ConsoleApi {
+  const client = createClient<paths>({ baseUrl, credentials: "same-origin" });
+  client.use(csrf);
+
+  return {
+    async me(): Promise<Me | null> {
+      const { data, response } = await client.GET("/api/v1/auth/me");
+      if (response.status === 401) return null;
+      if (!data) throw new ApiError(response.status, `HTTP ${response.status}`);
+      return { name: data.name, role: data.role };
+    },
+
+    async login(username, password) {
+      const { data, error, response } = await client.POST("/api/v1/auth/login", { body: { username, password } });
+      if (!data) fail(error, response);
+      return { name: data.user.name, role: data.user.role };
+    },
+
+    async logout() {
+      await client.POST("/api/v1/auth/logout");
+    },
+
+    async domain() {
+      const { data, error, response } = await client.GET("/api/v1/domain");
+      if (!data) fail(error, response);
+      return adaptDomain(data);
+    },
+
+    async listDialogs() {
+      const { data, error, response } = await client.GET("/api/v1/dialogs", { params: { query: { status: "open" } } });
+      if (!data) fail(error, response);
+      return data.map(adaptSummary);
+    },
+
+    async getDialog(id) {
+      const { data, error, response } = await client.GET("/api/v1/dialogs/{dialog_id}", {
+        params: { path: { dialog_id: Number(id) } },
+      });
+      if (!data) fail(error, response);
+      return adaptDialog(data);
+    },
+
+    async sendDecision(d: QueuedDecision): Promise<SendOutcome> {
+      try {
+        const { data, error, response } = await client.POST("/api/v1/dialogs/{dialog_id}/decisions", {
+          params: { path: { dialog_id: Number(d.dialogId) }, header: { "Idempotency-Key": d.key } },
+          body: { turn: d.turn, action: d.action, speech_act: d.speechAct },
+        });
+        if (data) return { kind: "accepted", executed: data.executed };
+        // 5xx and gateway errors are a server that is going down or restarting: retry.
+        if (response.status >= 500 || response.status === 429) {
+          return { kind: "offline", message: messageOf(error, response.status) };
+        }
+        return { kind: "rejected", status: response.status, message: messageOf(error, response.status) };
+      } catch (e) {
+        return { kind: "offline", message: String(e) };
+      }
+    },
+
+    async labelTurn(dialogId, turn, action, reason) {
+      const { error, response } = await client.PUT("/api/v1/dialogs/{dialog_id}/turns/{turn}/label", {
+        params: { path: { dialog_id: Number(dialogId), turn } },
+        body: { label: action, reason },
+      });
+      if (!response.ok) fail(error, response);
+    },
+
+    async setMode(dialogId: string, mode: Mode, beta: number | null) {
+      // Not in the service's schema yet (see docs/console.md): a plain request, so the
+      // console works as soon as the service accepts PATCH /api/v1/dialogs/{id}.
+      const response = await fetch(`${baseUrl}/api/v1/dialogs/${encodeURIComponent(dialogId)}`, {
+        method: "PATCH",
+        credentials: "same-origin",
+        headers: { "Content-Type": "application/json", [CSRF_HEADER]: readCookie(CSRF_COOKIE) ?? "" },
+        body: JSON.stringify(mode === "dagger" ? { mode, beta } : { mode }),
+      });
+      if (response.status === 405) throw new ApiError(405, "this server cannot switch a dialog's mode yet");
+      if (!response.ok) throw new ApiError(response.status, messageOf(await response.json().catch(() => null), response.status));
+    },
+
+    async startDemoVisitor(userType: DemoUserType): Promise<DemoVisitor> {
+      const { data, error, response } = await client.POST("/api/v1/demo/visitors", { body: { user_type: userType } });
+      if (!data) fail(error, response);
+      return { dialogId: String(data.dialog_id), robot: data.robot, userType: data.user_type };
+    },
+
+    eventsUrl() {
+      return `${baseUrl}/api/v1/events`;
+    },
+  };
+}

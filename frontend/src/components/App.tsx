@@ -1,0 +1,217 @@
+import { useCallback, useEffect, useMemo, useReducer, useRef, useState } from "preact/hooks";
+import { adaptEvent } from "../api/adapt";
+import { ApiError, type ConsoleApi, type Me } from "../api/api";
+import { LiveStream, type ConnectionState } from "../api/live";
+import { canDecide, dialogReducer, initialDialogState } from "../state/dialogState";
+import { DecisionOutbox, newIdempotencyKey } from "../state/outbox";
+import { assignShortcuts } from "../state/panel";
+import type { Belief, DialogSummary, DomainView, Mode, PanelButtonView } from "../state/types";
+import { DemoVisitorLauncher, DialogList } from "./DialogList";
+import { DialogConsole } from "./DialogConsole";
+import { LoginForm } from "./LoginForm";
+import { ConnectionBadge } from "./Status";
+
+function dialogFromHash(): string | null {
+  const match = /^#\/dialogs\/([^/]+)$/.exec(window.location.hash);
+  return match?.[1] ?? null;
+}
+
+export function App({ api }: { api: ConsoleApi }) {
+  const [me, setMe] = useState<Me | null | undefined>(undefined);
+  useEffect(() => {
+    api.me().then(setMe, () => setMe(null));
+  }, [api]);
+  if (me === undefined) return <p class="loading">Loading…</p>;
+  if (me === null) return <LoginForm api={api} onLogin={setMe} />;
+  return <Console api={api} me={me} onLogout={() => api.logout().finally(() => setMe(null))} />;
+}
+
+function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () => void }) {
+  const [domain, setDomain] = useState<DomainView | null>(null);
+  const [dialogs, setDialogs] = useState<DialogSummary[]>([]);
+  const [selected, setSelected] = useState<string | null>(dialogFromHash);
+  const [connection, setConnection] = useState<ConnectionState>("connecting");
+  const [state, dispatch] = useReducer(dialogReducer, initialDialogState);
+  const [queued, setQueued] = useState(0);
+  const [notice, setNotice] = useState<string | null>(null);
+  const [initialBelief, setInitialBelief] = useState<Belief | null>(null);
+  const stateRef = useRef(state);
+  stateRef.current = state;
+  const selectedRef = useRef(selected);
+  selectedRef.current = selected;
+
+  const outbox = useMemo(
+    () => new DecisionOutbox(window.localStorage, (d) => api.sendDecision(d)),
+    [api],
+  );
+
+  const loadDialogs = useCallback(() => {
+    api.listDialogs().then(setDialogs, () => undefined);
+  }, [api]);
+
+  const loadSelected = useCallback(() => {
+    const id = selectedRef.current;
+    if (!id) return;
+    api.getDialog(id).then(
+      (dialog) => {
+        if (selectedRef.current !== id) return;
+        if (dialog.turn === 1 && !dialog.turns.some((t) => t.observation)) setInitialBelief(dialog.belief);
+        dispatch({ type: "loaded", dialog });
+      },
+      (err: unknown) => setNotice(err instanceof Error ? err.message : String(err)),
+    );
+  }, [api]);
+
+  useEffect(() => {
+    api.domain().then((d) => setDomain(assignShortcuts(d)), (err: unknown) => setNotice(String(err)));
+  }, [api]);
+
+  // Outcomes of sent decisions → the clicked button's state; the queue length → the badge.
+  useEffect(() => {
+    let retry: ReturnType<typeof setTimeout> | null = null;
+    setQueued(outbox.pending().length);
+    const unsubscribe = outbox.subscribe(({ key, outcome }) => {
+      setQueued(outbox.pending().length);
+      if (outcome.kind === "accepted") dispatch({ type: "clickAccepted", key, executed: outcome.executed });
+      else if (outcome.kind === "offline") {
+        dispatch({ type: "clickQueued", key });
+        // The stream's reconnect flushes too; this covers a server that answers 503 meanwhile.
+        if (!retry) retry = setTimeout(() => ((retry = null), void outbox.flush()), 1000);
+      } else {
+        dispatch({ type: "clickFailed", key, error: outcome.message });
+        setNotice(`Decision not taken: ${outcome.message}`);
+        loadSelected();
+      }
+    });
+    return () => {
+      unsubscribe();
+      if (retry) clearTimeout(retry);
+    };
+  }, [outbox, loadSelected]);
+
+  useEffect(() => {
+    const stream = new LiveStream({
+      url: api.eventsUrl(),
+      onState: setConnection,
+      onOpen: () => {
+        // Whatever happened while we were away: reload, then send what was queued.
+        loadDialogs();
+        loadSelected();
+        void outbox.flush();
+      },
+      onEvent: (raw) => {
+        const event = adaptEvent(raw);
+        if (!event) return;
+        if (event.type === "dialog.opened" || event.type === "dialog.ended") loadDialogs();
+        else if ("dialogId" in event && "turn" in event) {
+          setDialogs((list) => list.map((d) => (d.id === event.dialogId ? { ...d, turn: Math.max(d.turn, event.turn + (event.type === "observation" ? 1 : 0)) } : d)));
+        }
+        if (event.type === "mode") setDialogs((list) => list.map((d) => (d.id === event.dialogId ? { ...d, mode: event.mode } : d)));
+        dispatch({ type: "event", event });
+      },
+    });
+    stream.start();
+    return () => stream.stop();
+  }, [api, outbox, loadDialogs, loadSelected]);
+
+  useEffect(() => {
+    const onHash = () => setSelected(dialogFromHash());
+    window.addEventListener("hashchange", onHash);
+    return () => window.removeEventListener("hashchange", onHash);
+  }, []);
+
+  useEffect(() => {
+    setNotice(null);
+    setInitialBelief(null);
+    if (selected) loadSelected();
+    else dispatch({ type: "closed" });
+  }, [selected, loadSelected]);
+
+  const select = useCallback((id: string) => {
+    window.location.hash = `#/dialogs/${id}`;
+    setSelected(id);
+  }, []);
+
+  /** The click: optimistic state first (rendered in this frame), then the outbox sends it. */
+  const decide = useCallback(
+    (button: PanelButtonView, auto: boolean) => {
+      const current = stateRef.current;
+      const dialog = current.dialog;
+      if (!dialog || !canDecide(current)) return;
+      const key = newIdempotencyKey();
+      dispatch({
+        type: "clicked",
+        click: { key, turn: dialog.turn, action: button.act, speechAct: button.id, suggested: dialog.suggestion?.action ?? null },
+      });
+      outbox.submit({ dialogId: dialog.id, turn: dialog.turn, action: button.act, speechAct: button.id, reason: null, auto }, key);
+      setQueued(outbox.pending().length);
+    },
+    [outbox],
+  );
+
+  const giveReason = useCallback(
+    (reason: string) => {
+      const current = stateRef.current;
+      const override = current.override;
+      const dialog = current.dialog;
+      if (!override || !dialog) return;
+      dispatch({ type: "reasonGiven", turn: override.turn, reason });
+      api.labelTurn(dialog.id, override.turn, override.action, reason).then(
+        () => loadSelected(),
+        (err: unknown) => setNotice(`Reason not stored: ${err instanceof ApiError ? err.message : String(err)}`),
+      );
+    },
+    [api, loadSelected],
+  );
+
+  const changeMode = useCallback(
+    (mode: Mode, beta: number | null) => {
+      const dialog = stateRef.current.dialog;
+      if (!dialog) return;
+      api.setMode(dialog.id, mode, beta).then(
+        () => loadSelected(),
+        (err: unknown) => setNotice(`Mode not changed: ${err instanceof Error ? err.message : String(err)}`),
+      );
+    },
+    [api, loadSelected],
+  );
+
+  return (
+    <div class="app">
+      <header class="app-header">
+        <h1>ozmimic</h1>
+        <ConnectionBadge state={connection} queued={queued} />
+        <span class="me">
+          {me.name} ({me.role})
+        </span>
+        <button type="button" class="logout" onClick={onLogout}>
+          Log out
+        </button>
+      </header>
+      <aside class="sidebar">
+        <DialogList dialogs={dialogs} selected={selected} onSelect={select} />
+        <DemoVisitorLauncher
+          api={api}
+          onStarted={(visitor) => {
+            loadDialogs();
+            select(visitor.dialogId);
+          }}
+        />
+      </aside>
+      {domain ? (
+        <DialogConsole
+          domain={domain}
+          state={state}
+          connection={connection}
+          initialBelief={initialBelief}
+          notice={notice}
+          onDecide={decide}
+          onReason={giveReason}
+          onMode={changeMode}
+        />
+      ) : (
+        <main class="console empty">Loading the domain…</main>
+      )}
+    </div>
+  );
+}

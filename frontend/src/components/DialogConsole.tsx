@@ -1,0 +1,161 @@
+import { useCallback, useEffect, useMemo, useRef, useState } from "preact/hooks";
+import type { ConnectionState } from "../api/live";
+import {
+  autonomyStorageKey,
+  loadAutonomySettings,
+  planCountdown,
+  type AutonomySettings,
+} from "../state/autonomy";
+import { canDecide, type DialogConsoleState } from "../state/dialogState";
+import { buttonForKey, shortcutMap } from "../state/panel";
+import type { Belief, DomainView, Mode, PanelButtonView } from "../state/types";
+import { AutonomySettingsForm, Countdown } from "./Autonomy";
+import { BeliefBars } from "./BeliefBars";
+import { BeliefTrajectory } from "./BeliefTrajectory";
+import { ModeSwitch } from "./ModeSwitch";
+import { OverridePrompt } from "./OverridePrompt";
+import { Panel } from "./Panel";
+import { Heard, SuggestionBox } from "./Status";
+import { Timeline } from "./Timeline";
+
+export interface DialogConsoleProps {
+  domain: DomainView;
+  state: DialogConsoleState;
+  connection: ConnectionState;
+  initialBelief: Belief | null;
+  notice: string | null;
+  onDecide: (button: PanelButtonView, auto: boolean) => void;
+  onReason: (reason: string) => void;
+  onMode: (mode: Mode, beta: number | null) => void;
+}
+
+function isTextField(target: EventTarget | null): boolean {
+  const el = target as HTMLElement | null;
+  if (!el) return false;
+  return el.tagName === "INPUT" || el.tagName === "TEXTAREA" || el.tagName === "SELECT" || el.isContentEditable;
+}
+
+/** Everything about the watched dialog: status, suggestion, panel, belief, timeline. */
+export function DialogConsole({ domain, state, connection, initialBelief, notice, onDecide, onReason, onMode }: DialogConsoleProps) {
+  const dialog = state.dialog;
+  const keys = useMemo(() => shortcutMap(domain), [domain]);
+  const [settings, setSettings] = useState<AutonomySettings>(() =>
+    loadAutonomySettings(localStorage.getItem(autonomyStorageKey), domain.endAct),
+  );
+  const [cancelledTurn, setCancelledTurn] = useState<number | null>(null);
+  // When the suggestion for the current turn was first shown: the countdown starts there.
+  const shownAt = useRef<{ key: string; at: number } | null>(null);
+  const turnKey = dialog ? `${dialog.id}:${dialog.turn}:${dialog.suggestion?.action ?? ""}` : "";
+  if (shownAt.current?.key !== turnKey) shownAt.current = { key: turnKey, at: Date.now() };
+
+  const plan = planCountdown(dialog, state.click, settings, shownAt.current.at, cancelledTurn);
+  const firstButtonOf = useCallback(
+    (act: string) => domain.panel.flatMap((g) => g.buttons).find((b) => b.act === act) ?? null,
+    [domain],
+  );
+
+  const saveSettings = (next: AutonomySettings) => {
+    setSettings(next);
+    localStorage.setItem(autonomyStorageKey, JSON.stringify(next));
+  };
+
+  const stateRef = useRef(state);
+  stateRef.current = state;
+  useEffect(() => {
+    const onKey = (e: KeyboardEvent) => {
+      const current = stateRef.current.dialog;
+      if (!current) return;
+      if (e.key === "Escape") {
+        setCancelledTurn(current.turn);
+        return;
+      }
+      if (e.key === "Enter" && !isTextField(e.target) && (e.target as HTMLElement | null)?.tagName !== "BUTTON") {
+        const suggested = current.suggestion && firstButtonOf(current.suggestion.action);
+        if (suggested && canDecide(stateRef.current)) {
+          e.preventDefault();
+          onDecide(suggested, false);
+        }
+        return;
+      }
+      const button = buttonForKey(keys, {
+        key: e.key,
+        ctrlKey: e.ctrlKey,
+        metaKey: e.metaKey,
+        altKey: e.altKey,
+        inTextField: isTextField(e.target),
+      });
+      if (button && canDecide(stateRef.current)) {
+        e.preventDefault();
+        onDecide(button, false);
+      }
+    };
+    document.addEventListener("keydown", onKey);
+    return () => document.removeEventListener("keydown", onKey);
+  }, [keys, onDecide, firstButtonOf]);
+
+  if (!dialog) {
+    return (
+      <main class="console empty">
+        <p>Pick a dialog on the left, or start a demo visitor.</p>
+      </main>
+    );
+  }
+
+  return (
+    <main class="console" aria-label={`Dialog ${dialog.id}`} data-dialog={dialog.id} data-turn={dialog.turn}>
+      <header class="console-header">
+        <h2>
+          {dialog.robot} · dialog {dialog.id}
+        </h2>
+        <span class="turn" data-testid="turn">
+          turn {dialog.turn}
+          {dialog.done ? " · ended" : ""}
+        </span>
+        <ModeSwitch mode={dialog.mode} beta={dialog.beta} disabled={dialog.done || connection !== "online"} onChange={onMode} />
+      </header>
+      {notice && (
+        <p class="notice" role="alert">
+          {notice}
+        </p>
+      )}
+      <div class="console-top">
+        <Heard dialog={dialog} />
+        <SuggestionBox suggestion={dialog.suggestion} domain={domain} />
+        <div class="autonomy">
+          {"deadline" in plan ? (
+            <Countdown
+              key={`${plan.dialogId}:${plan.turn}`}
+              plan={plan}
+              onCancel={() => setCancelledTurn(plan.turn)}
+              onExpire={() => {
+                const button = firstButtonOf(plan.action);
+                if (button && canDecide(stateRef.current)) onDecide(button, true);
+              }}
+            />
+          ) : settings.supervised ? (
+            <div class="countdown idle">{plan.none === "never-auto" ? "suggestion needs a click (never auto-executed)" : ""}</div>
+          ) : null}
+          <AutonomySettingsForm settings={settings} acts={domain.systemActs} onChange={saveSettings} />
+        </div>
+      </div>
+      {state.override && state.override.turn >= dialog.turn - 1 && (
+        <OverridePrompt override={state.override} onReason={onReason} />
+      )}
+      <Panel
+        groups={domain.panel}
+        suggestion={dialog.suggestion}
+        click={state.click}
+        turn={dialog.turn}
+        disabled={!canDecide(state)}
+        onDecide={(b) => onDecide(b, false)}
+      />
+      <div class="console-bottom">
+        <BeliefBars belief={dialog.belief} variables={domain.variables} />
+        <div class="history">
+          <BeliefTrajectory dialog={dialog} initial={initialBelief} />
+          <Timeline dialog={dialog} />
+        </div>
+      </div>
+    </main>
+  );
+}

@@ -1,0 +1,65 @@
+import { memo } from "preact/compat";
+import type { Click } from "../state/dialogState";
+import { rankOf } from "../state/panel";
+import type { PanelButtonView, PanelGroupView, SuggestionView } from "../state/types";
+
+export interface PanelProps {
+  groups: PanelGroupView[];
+  suggestion: SuggestionView | null;
+  click: Click | null;
+  turn: number;
+  disabled: boolean;
+  onDecide: (button: PanelButtonView) => void;
+}
+
+const STATUS_TEXT: Record<string, string> = {
+  pending: "sending…",
+  queued: "queued (offline)",
+  executed: "executed",
+  labelled: "labelled",
+  failed: "failed",
+};
+
+/** The wizard's buttons, grouped by summary act; the suggestion and its alternatives marked. */
+export const Panel = memo(function Panel({ groups, suggestion, click, turn, disabled, onDecide }: PanelProps) {
+  const chosen = click && click.turn === turn ? click : null;
+  return (
+    <section class="panel" aria-label="Dialog acts">
+      {groups.map((group) => (
+        <fieldset class="panel-group" key={group.title} data-summary={group.summary}>
+          <legend>{group.title}</legend>
+          {group.buttons.map((button) => {
+            const { rank, p } = rankOf(button.act, suggestion);
+            const status = chosen && chosen.action === button.act && chosen.speechAct === button.id ? chosen.status : null;
+            return (
+              <button
+                type="button"
+                key={button.id}
+                class="act-button"
+                data-act={button.act}
+                data-button={button.id}
+                data-rank={rank ?? undefined}
+                data-status={status ?? undefined}
+                aria-busy={status === "pending" || status === "queued"}
+                aria-keyshortcuts={button.shortcut || undefined}
+                disabled={disabled && !status}
+                onClick={() => onDecide(button)}
+              >
+                <kbd>{button.shortcut}</kbd>
+                <span class="act-name">{button.act}</span>
+                <span class="act-text">{button.text}</span>
+                {rank && p !== null && (
+                  <span class="act-rank">
+                    {rank === "suggested" ? "suggested " : ""}
+                    {(p * 100).toFixed(0)}%
+                  </span>
+                )}
+                {status && <span class="act-status">{STATUS_TEXT[status]}</span>}
+              </button>
+            );
+          })}
+        </fieldset>
+      ))}
+    </section>
+  );
+});
