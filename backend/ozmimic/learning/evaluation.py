@@ -1,0 +1,45 @@
+"""Measuring a policy on data it was not trained on."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ozmimic.learning.retrain import classification_metrics
+from ozmimic.policy import ImitationPolicy
+from ozmimic.policy.estimators import FITTERS
+from ozmimic.policy.imitation import out_of_fold, stratified_folds
+
+
+def cross_validated_metrics(
+    policy: ImitationPolicy,
+    X: NDArray[np.float64],
+    y: Sequence[str] | NDArray[np.str_],
+    folds: int = 10,
+    random_state: int = 0,
+) -> dict[str, Any] | None:
+    """Per-act precision/recall of `policy`'s estimator by stratified k-fold CV.
+
+    The estimator family the policy chose (and its derived features) is refitted on
+    each training fold and scored on the held-out fold, so no prediction comes from a
+    model that saw the point. None when the data is too small to split.
+    """
+    labels = np.asarray([str(v) for v in y])
+    classes, y_idx = np.unique(labels, return_inverse=True)
+    y_idx = y_idx.astype(np.int64)
+    if classes.size == 1 or policy.estimator_ not in FITTERS:
+        return None
+    splits = stratified_folds(y_idx, folds, random_state)
+    if not splits:
+        return None
+    design = np.asarray(X, dtype=np.float64)
+    if policy.derived is not None:
+        design = policy.derived.transform(design)
+    proba, _ = out_of_fold(
+        policy.estimator_, design, y_idx, classes.size, splits, policy.random_state
+    )
+    predicted = classes[proba.argmax(axis=1)]
+    return classification_metrics(labels, predicted, [str(c) for c in classes])

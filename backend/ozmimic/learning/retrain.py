@@ -1,0 +1,176 @@
+"""One retraining step (Algorithm 1's body): θ by EM on the dialogs, then the classifier.
+
+This is what both the simulation and the service run: the service calls
+`retrain(dialogs, base_model, config)` on its recorded dialogs every E dialogs.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from sklearn.metrics import (
+    accuracy_score,
+    confusion_matrix,
+    f1_score,
+    precision_recall_fscore_support,
+)
+
+from ozmimic.belief import BeliefTracker, DialogModel
+from ozmimic.learning.dataset import LabeledDialog, Labeler, TeacherDataset, build_dataset
+from ozmimic.policy import ImitationPolicy
+from ozmimic.policy.features import derived_features_for
+
+
+class NotEnoughDataError(ValueError):
+    """The dialogs hold no labeled turn to train a policy on."""
+
+
+@dataclass
+class RetrainConfig:
+    """Settings of one retraining.
+
+    - `learn_model`: re-estimate θ by EM (the *dynamic* variant); False keeps
+      `base_model` (the *static* variant).
+    - `horizon`: use only the last H dialogs (None: all given).
+    - `relabel`: a scripted teacher that labels the rebuilt beliefs (simulation only;
+      recorded labels are kept when None).
+    - `em_*`: passed to `ParameterLearner`; `estimator`, `cv`, `candidates`,
+      `random_state`: passed to `ImitationPolicy`; `derived_features` adds the belief
+      confidences and summary-act groups of `policy.features` to φ.
+    """
+
+    learn_model: bool = True
+    horizon: int | None = None
+    em_max_iter: int = 30
+    em_tol: float = 1e-4
+    em_prior_strength: float = 1.0
+    estimator: str = "auto"
+    cv: int = 3
+    candidates: tuple[str, ...] | None = None
+    random_state: int = 0
+    derived_features: bool = True
+    relabel: Labeler | None = field(default=None, repr=False)
+
+
+@dataclass
+class RetrainResult:
+    """The new θ, the new policy, and JSON-able metrics of the step."""
+
+    model: DialogModel
+    policy: ImitationPolicy
+    metrics: dict[str, Any]
+    dataset: TeacherDataset | None = field(default=None, repr=False)
+
+
+def classification_metrics(
+    y_true: Sequence[str] | np.ndarray, y_pred: Sequence[str] | np.ndarray, labels: Sequence[str]
+) -> dict[str, Any]:
+    """Per-act precision/recall/support, confusion matrix (rows: truth), accuracy."""
+    labels = list(labels)
+    precision, recall, _, support = precision_recall_fscore_support(
+        y_true, y_pred, labels=labels, zero_division=0
+    )
+    return {
+        "labels": labels,
+        "per_act": {
+            act: {
+                "precision": float(precision[i]),
+                "recall": float(recall[i]),
+                "support": int(support[i]),
+            }
+            for i, act in enumerate(labels)
+        },
+        "confusion_matrix": confusion_matrix(y_true, y_pred, labels=labels).tolist(),
+        "accuracy": float(accuracy_score(y_true, y_pred)),
+        "macro_f1": float(
+            f1_score(y_true, y_pred, labels=labels, average="macro", zero_division=0)
+        ),
+    }
+
+
+def learn_model(
+    dialogs: Sequence[LabeledDialog], base_model: DialogModel, config: RetrainConfig
+) -> tuple[DialogModel, dict[str, Any]]:
+    """θ by EM from the dialogs' acts and evidence (labels play no part)."""
+    from ozmimic.belief import DialogRecord, ParameterLearner
+
+    records = [DialogRecord(acts=list(d.acts), evidence=list(d.evidence)) for d in dialogs]
+    learner = ParameterLearner(
+        max_iter=config.em_max_iter, tol=config.em_tol, prior_strength=config.em_prior_strength
+    ).fit(records, base_model)
+    ll = [float(v) for v in learner.log_likelihood_]
+    return learner.model_, {"em_iterations": len(ll), "em_log_likelihood": ll[-1] if ll else None}
+
+
+def retrain(
+    dialogs: Sequence[LabeledDialog], base_model: DialogModel, config: RetrainConfig | None = None
+) -> RetrainResult:
+    """Learn θ (unless static), rebuild φ for every turn, train and evaluate the policy.
+
+    Metrics are measured on data the policy was not trained on: the out-of-fold
+    predictions of the cross-validation that chose the estimator.
+    """
+    config = config or RetrainConfig()
+    started = time.perf_counter()
+    used = list(dialogs)[-config.horizon :] if config.horizon else list(dialogs)
+    metrics: dict[str, Any] = {"n_dialogs": len(used)}
+    if config.learn_model and used:
+        model, em_metrics = learn_model(used, base_model, config)
+        metrics.update(em_metrics)
+    else:
+        model = base_model
+    em_done = time.perf_counter()
+    tracker = BeliefTracker(model)
+    dataset = build_dataset(tracker, used, relabel=config.relabel)
+    features_done = time.perf_counter()
+    if len(dataset) == 0:
+        raise NotEnoughDataError(f"no labeled turn in {len(used)} dialogs")
+    kwargs: dict[str, Any] = {}
+    if config.candidates is not None:
+        kwargs["candidates"] = config.candidates
+    if config.derived_features:
+        kwargs["derived"] = derived_features_for(tracker.feature_names, model.domain)
+    policy = ImitationPolicy(
+        estimator=config.estimator, random_state=config.random_state, cv=config.cv, **kwargs
+    ).fit(dataset.X, dataset.y)
+    fit_done = time.perf_counter()
+    metrics.update(
+        {
+            "n_examples": len(dataset),
+            "skipped_dialogs": dataset.skipped_dialogs,
+            "estimator": policy.estimator_,
+            "cv_scores": dict(policy.cv_scores_),
+            "classes": [str(c) for c in policy.classes_],
+        }
+    )
+    if policy.cv_predictions_ is not None:
+        predicted = policy.classes_[policy.cv_predictions_]
+        cv = classification_metrics(dataset.y, predicted, [str(c) for c in policy.classes_])
+        metrics["cv"] = cv
+        metrics["cross_validated_score"] = cv["macro_f1"]
+        metrics["accuracy"] = cv["accuracy"]
+    else:
+        metrics["cv"] = None
+        metrics["cross_validated_score"] = None
+        metrics["accuracy"] = None
+    metrics["timings"] = {
+        "em_seconds": em_done - started,
+        "features_seconds": features_done - em_done,
+        "fit_seconds": fit_done - features_done,
+        "total_seconds": time.perf_counter() - started,
+    }
+    return RetrainResult(model=model, policy=policy, metrics=metrics, dataset=dataset)
+
+
+def policy_accuracy(
+    policy: ImitationPolicy, tracker: BeliefTracker, dialogs: Sequence[LabeledDialog]
+) -> float:
+    """Agreement of a policy on `tracker`'s beliefs with the dialogs' recorded labels."""
+    data = build_dataset(tracker, dialogs)
+    if len(data) == 0:
+        return float("nan")
+    return float(np.mean(policy.predict(data.X) == data.y))

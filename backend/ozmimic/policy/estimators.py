@@ -1,0 +1,152 @@
+"""Fitting the candidate classifiers and compiling them to plain arrays.
+
+Each `fit_*` function takes features and class indices `0..n_classes-1`, every one of
+which occurs in `y` (cross-validation re-indexes a fold's classes before calling), and
+returns a compiled model with one probability column per class.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+from sklearn.ensemble import HistGradientBoostingClassifier
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.svm import LinearSVC
+from sklearn.tree import DecisionTreeClassifier
+from sklearn.utils.class_weight import compute_class_weight
+
+from ozmimic.policy.compiled import (
+    Array,
+    BoostedTreesModel,
+    CompiledModel,
+    ConstantModel,
+    LinearModel,
+    Tree,
+    TreeProbabilityModel,
+)
+
+IntArray = NDArray[np.int64]
+Fitter = Callable[[Array, IntArray, int, int], CompiledModel]
+
+# A class missing from a fold gets this score, i.e. probability ~0 after the softmax.
+ABSENT_SCORE = -1e6
+# Laplace-style smoothing of leaf frequencies: a pure leaf of n samples gives
+# (n + a/K) / (n + a) rather than a hard 1.0, so rankings stay meaningful.
+LEAF_SMOOTHING = 1.0
+
+
+def fit_linear_svm(
+    X: Array, y: IntArray, n_classes: int, random_state: int, C: float = 1.0
+) -> CompiledModel:
+    """The paper's classifier: a one-vs-rest linear SVM with balanced class weights."""
+    present = np.unique(y)
+    if present.size == 1:
+        coef = np.zeros((n_classes, X.shape[1]))
+        intercept = np.full(n_classes, ABSENT_SCORE)
+        intercept[present[0]] = 0.0
+        return LinearModel(coef, intercept, 1.0)
+    svm = LinearSVC(C=C, class_weight="balanced", max_iter=5000, random_state=random_state)
+    with warnings.catch_warnings():
+        # A non-converged SVM is still a usable (if suboptimal) candidate; CV judges it.
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        svm.fit(X, y)
+    w = svm.coef_
+    b = svm.intercept_
+    if present.size == 2:  # scikit-learn returns one hyperplane for two classes
+        w = np.vstack([-w[0] / 2.0, w[0] / 2.0])
+        b = np.array([-b[0] / 2.0, b[0] / 2.0])
+    coef = np.zeros((n_classes, X.shape[1]))
+    intercept = np.full(n_classes, ABSENT_SCORE)
+    coef[present] = w
+    intercept[present] = b
+    return LinearModel(coef, intercept, 1.0)
+
+
+def _compile_sklearn_tree(
+    estimator: DecisionTreeClassifier, n_classes: int, class_weights: Array
+) -> TreeProbabilityModel:
+    t = estimator.tree_
+    n_node = t.n_node_samples[:, None].astype(np.float64)
+    present = estimator.classes_.astype(np.int64)
+    # Leaf probabilities from the *unweighted* class counts, so that class weights shape
+    # the splits without distorting the calibration (the weighted fractions are
+    # re-weighted back by the class weights).
+    counts = t.value[:, 0, :] / class_weights
+    counts = counts / counts.sum(axis=1, keepdims=True) * n_node
+    full = np.zeros((t.node_count, n_classes))
+    full[:, present] = counts
+    smoothed = (full + LEAF_SMOOTHING / n_classes) / (n_node + LEAF_SMOOTHING)
+    tree = Tree(
+        left=t.children_left.astype(np.int64),
+        right=t.children_right.astype(np.int64),
+        feature=np.where(t.feature >= 0, t.feature, 0).astype(np.int64),
+        threshold=t.threshold.astype(np.float64),
+        value=smoothed,
+    )
+    return TreeProbabilityModel(tree)
+
+
+def fit_decision_tree(
+    X: Array, y: IntArray, n_classes: int, random_state: int, min_samples_leaf: int = 1
+) -> CompiledModel:
+    """A CART tree: the teachers' rules are axis-aligned thresholds, which it fits exactly."""
+    # Balanced weights: the rare acts (ask_repeat, resume_present) get their own splits
+    # on the features that define them rather than whatever isolates a handful of points.
+    tree = DecisionTreeClassifier(
+        min_samples_leaf=min_samples_leaf, class_weight="balanced", random_state=random_state
+    )
+    tree.fit(X, y)
+    weights = compute_class_weight("balanced", classes=tree.classes_, y=y)
+    return _compile_sklearn_tree(tree, n_classes, weights)
+
+
+def _compile_hgb_predictor(nodes: np.ndarray) -> Tree:
+    leaf = nodes["is_leaf"].astype(bool)
+    return Tree(
+        left=np.where(leaf, -1, nodes["left"].astype(np.int64)),
+        right=np.where(leaf, -1, nodes["right"].astype(np.int64)),
+        feature=nodes["feature_idx"].astype(np.int64),
+        threshold=nodes["num_threshold"].astype(np.float64),
+        value=nodes["value"].astype(np.float64)[:, None],
+    )
+
+
+def fit_gradient_boosting(
+    X: Array, y: IntArray, n_classes: int, random_state: int, max_iter: int = 40
+) -> CompiledModel:
+    """Histogram gradient boosting (small: it is the costliest candidate)."""
+    if np.unique(y).size == 1:
+        return fit_linear_svm(X, y, n_classes, random_state)
+    hgb = HistGradientBoostingClassifier(
+        max_iter=max_iter,
+        learning_rate=0.2,
+        max_leaf_nodes=15,
+        early_stopping=False,
+        random_state=random_state,
+    )
+    hgb.fit(X, y)
+    stages = tuple(
+        tuple(_compile_hgb_predictor(p.nodes) for p in stage) for stage in hgb._predictors
+    )
+    baseline = np.asarray(hgb._baseline_prediction, dtype=np.float64).ravel()
+    return BoostedTreesModel(baseline=baseline, stages=stages)
+
+
+FITTERS: dict[str, Fitter] = {
+    "linear_svm": fit_linear_svm,
+    "decision_tree": fit_decision_tree,
+    "gradient_boosting": fit_gradient_boosting,
+}
+
+# What `estimator="auto"` chooses between by cross-validation. Gradient boosting is
+# available by name but left out of the default grid: on this problem it matches the
+# tree's accuracy at ~50x the training time (see docs/learning.md).
+AUTO_CANDIDATES: tuple[str, ...] = ("linear_svm", "decision_tree")
+
+
+def constant_model() -> CompiledModel:
+    """The model of a single-act dataset."""
+    return ConstantModel()

@@ -1,0 +1,342 @@
+"""The paper's evaluation (section 5): demonstrations, then Algorithm 1 over a lifetime.
+
+For each teacher: record and learn from demonstrations (π*, θ_0), build the ground-truth
+subsets, then run the lifelong loop twice — *static* (θ_0 kept) and *dynamic* (θ
+re-learned by EM from the last H dialogs) — while the users change abruptly.
+
+Ground truth (Fig. 5). The teacher's demonstration dialogs with each user type form one
+subset (7 dialogs each, as in the paper). Their labels are the teacher's decisions on
+the beliefs a wizard would have *with that user type's own dynamics*: θ_k, learned by
+EM from many teacher dialogs with user type k. An effective policy (θ_i, π̂_i) is scored
+by filtering the subset's dialogs with θ_i and comparing π̂_i's acts with those labels,
+so it scores well when it acts as the teacher would if it knew the current users.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ozmimic.belief import BeliefTracker, DialogModel
+from ozmimic.domain import load_domain
+from ozmimic.learning.dataset import LabeledDialog, build_dataset
+from ozmimic.learning.evaluation import cross_validated_metrics
+from ozmimic.learning.lifelong import (
+    BetaSchedule,
+    Iteration,
+    LifelongConfig,
+    run_dialog,
+    run_lifelong,
+)
+from ozmimic.learning.retrain import RetrainConfig, learn_model
+from ozmimic.policy import ImitationPolicy, get_teacher
+from ozmimic.sim.demonstrations import DemonstrationConfig, demonstrate
+from ozmimic.sim.environment import SimulatedEnvironment
+from ozmimic.sim.recognizer import Recognizer
+from ozmimic.sim.users import UserSchedule, make_user
+
+TEACHER_NAMES = ("polite", "strict", "guessing")
+VARIANTS = ("static", "dynamic")
+
+# The model parameters Fig. 4 follows: (label, CPD variable, index into the CPD).
+# Indices are (summary act a, parent state, state); see domains/museum.toml.
+FIG4_PARAMETERS: tuple[tuple[str, str, tuple[str, str, str]], ...] = (
+    ("P(g_more'=true | present, g_more=true)", "g_more", ("present", "true", "true")),
+    ("P(g_quest'=true | present, g_quest=false)", "g_quest", ("present", "false", "true")),
+    (
+        "P(u_quest=onTopic | offer_questions, g_quest=true)",
+        "u_quest",
+        ("offer_questions", "true", "onTopic"),
+    ),
+    (
+        "P(u_quest=offTopic | offer_questions, g_quest=true)",
+        "u_quest",
+        ("offer_questions", "true", "offTopic"),
+    ),
+    ("P(u_more=more | offer_more, g_more=true)", "u_more", ("offer_more", "true", "more")),
+)
+
+
+@dataclass
+class ExperimentConfig:
+    """Section 5's settings (the defaults are the paper's)."""
+
+    teachers: tuple[str, ...] = TEACHER_NAMES
+    variants: tuple[str, ...] = VARIANTS
+    n_dialogs: int = 500
+    dialogs_per_iteration: int = 20  # E
+    horizon: int = 80  # H
+    beta_initial: float = 1.0  # β_1
+    beta_schedule: str = "until_full"
+    user_types: tuple[str, ...] = ("interested", "chatter", "passive")
+    changes: tuple[int, ...] = (200, 400)  # the type switches after these dialogs
+    table_dialogs: tuple[int, ...] = (1, 100, 300, 500)
+    demo_dialogs_per_user: int = 7
+    demo_sampled_per_round: int = 40
+    demo_rounds: int = 3
+    oracle_dialogs: int = 80
+    table_folds: int = 10
+    recognizer_mode: str = "nbest"
+    max_turns: int = 30
+    em_max_iter: int = 30
+    seed: int = 0
+    n_jobs: int = 2
+
+    def schedule(self) -> UserSchedule:
+        return UserSchedule.with_changes(self.changes, self.user_types)
+
+    def retrain_config(self, learn: bool) -> RetrainConfig:
+        return RetrainConfig(
+            learn_model=learn, em_max_iter=self.em_max_iter, random_state=self.seed
+        )
+
+
+def _cpd_value(model: DialogModel, variable: str, index: tuple[str, str, str]) -> float:
+    domain = model.domain
+    var = domain.variables[variable]
+    act_states = domain.variables["a"].states
+    parent = var.parents[1].removeprefix("prev.")
+    parent_states = domain.variables[parent].states
+    a, p, s = index
+    cpd = model.cpds[variable]
+    return float(cpd[act_states.index(a), parent_states.index(p), var.states.index(s)])
+
+
+def model_parameters(model: DialogModel) -> dict[str, float]:
+    """The Fig. 4 parameters of a model."""
+    return {label: _cpd_value(model, var, idx) for label, var, idx in FIG4_PARAMETERS}
+
+
+# --- phase 1: demonstrations and ground truth (one per teacher) ---------------------------
+def prepare_teacher(teacher_name: str, config: ExperimentConfig) -> dict[str, Any]:
+    """Demonstrations (π*, θ_0), the oracle models θ_k and the labeled ground truth."""
+    started = time.perf_counter()
+    domain = load_domain("museum")
+    teacher = get_teacher(teacher_name, domain)
+    rng = np.random.default_rng([config.seed, TEACHER_NAMES.index(teacher_name), 1])
+    hand = DialogModel.from_domain(domain)
+    demo_retrain = config.retrain_config(learn=True)
+    demo_retrain.relabel = teacher
+    demos = demonstrate(
+        teacher,
+        hand,
+        rng,
+        DemonstrationConfig(
+            user_types=tuple(dict.fromkeys(config.user_types)),
+            dialogs_per_user=config.demo_dialogs_per_user,
+            sampled_per_round=config.demo_sampled_per_round,
+            max_rounds=config.demo_rounds,
+            max_turns=config.max_turns,
+            retrain=demo_retrain,
+        ),
+        recognizer_mode=config.recognizer_mode,
+    )
+    theta0 = demos.model
+    assert demos.result.dataset is not None
+    teacher_table = cross_validated_metrics(
+        demos.result.policy,
+        demos.result.dataset.X,
+        demos.result.dataset.y,
+        folds=config.table_folds,
+        random_state=config.seed,
+    )
+    # Oracle dynamics per user type: EM on many teacher dialogs with that type alone.
+    tracker0 = BeliefTracker(theta0)
+    recognizer = Recognizer(rng, mode=config.recognizer_mode)
+    ground_truth: dict[str, list[LabeledDialog]] = {}
+    oracle: dict[str, dict[str, Any]] = {}
+    for kind in dict.fromkeys(config.user_types):
+        user = make_user(kind, rng)
+        env = SimulatedEnvironment(lambda _n, u=user: u, recognizer)  # type: ignore[misc]
+        runs = [
+            run_dialog(env, i + 1, tracker0, teacher, None, 1.0, rng, max_turns=config.max_turns)
+            for i in range(config.oracle_dialogs)
+        ]
+        theta_k, _ = learn_model([r.dialog for r in runs], hand, demo_retrain)
+        oracle[kind] = theta_k.to_dict()
+        tracker_k = BeliefTracker(theta_k)
+        subset = []
+        for dialog in (d for d in demos.recorded if d.user_type == kind):
+            posts = tracker_k.filter(list(dialog.acts), list(dialog.evidence))
+            labels: list[str | None] = [teacher.decide(p, p.act) for p in posts[:-1]]
+            subset.append(
+                LabeledDialog(list(dialog.acts), list(dialog.evidence), labels, user_type=kind)
+            )
+        ground_truth[kind] = subset
+    return {
+        "teacher": teacher_name,
+        "theta0": theta0.to_dict(),
+        "pi_star": demos.result.policy.to_dict(),
+        "demo_metrics": {k: v for k, v in demos.result.metrics.items() if k != "cv"},
+        "demo_rounds": demos.rounds,
+        "teacher_table": teacher_table,
+        "oracle": oracle,
+        "oracle_parameters": {
+            k: model_parameters(DialogModel.from_dict(v, domain)) for k, v in oracle.items()
+        },
+        "ground_truth": ground_truth,
+        "seconds": time.perf_counter() - started,
+    }
+
+
+# --- phase 2: one lifelong run (teacher × variant) ----------------------------------------
+def ground_truth_accuracy(
+    policy: ImitationPolicy, model: DialogModel, ground_truth: dict[str, list[LabeledDialog]]
+) -> dict[str, float]:
+    """Accuracy of the effective policy (θ_i, π̂_i) on each ground-truth subset."""
+    tracker = BeliefTracker(model)
+    result = {}
+    for kind, dialogs in ground_truth.items():
+        data = build_dataset(tracker, dialogs)
+        result[kind] = (
+            float(np.mean(policy.predict(data.X) == data.y)) if len(data) else float("nan")
+        )
+    return result
+
+
+def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) -> dict[str, Any]:
+    """Algorithm 1 for one teacher and one variant; every number Fig. 4/5 and Table 3 need."""
+    from threadpoolctl import threadpool_limits
+
+    started = time.perf_counter()
+    domain = load_domain("museum")
+    teacher_name = prep["teacher"]
+    teacher = get_teacher(teacher_name, domain)
+    theta0 = DialogModel.from_dict(prep["theta0"], domain)
+    pi_star = ImitationPolicy.from_dict(prep["pi_star"])
+    ground_truth = prep["ground_truth"]
+    # The same users and recogniser noise for both variants of a teacher.
+    rng = np.random.default_rng([config.seed, TEACHER_NAMES.index(teacher_name), 2])
+    env = SimulatedEnvironment(
+        config.schedule().users(rng), Recognizer(rng, config.recognizer_mode)
+    )
+    retrain_config = config.retrain_config(learn=variant == "dynamic")
+    retrain_config.relabel = teacher
+    lifelong = LifelongConfig(
+        n_dialogs=config.n_dialogs,
+        dialogs_per_iteration=config.dialogs_per_iteration,
+        horizon=config.horizon,
+        beta=BetaSchedule(kind=config.beta_schedule, initial=config.beta_initial),
+        retrain=retrain_config,
+        max_turns=config.max_turns,
+    )
+    timeline: list[dict[str, Any]] = [
+        {
+            "dialog": 0,
+            "parameters": model_parameters(theta0),
+            "ground_truth_accuracy": ground_truth_accuracy(pi_star, theta0, ground_truth),
+        }
+    ]
+    tables: dict[int, Any] = {}
+
+    def on_iteration(it: Iteration) -> None:
+        result = it.result
+        timeline.append(
+            {
+                "dialog": it.dialogs_done,
+                "beta": it.beta,
+                "teacher_fraction": it.teacher_fraction,
+                "user_types": sorted({t for t in it.user_types if t}),
+                "parameters": model_parameters(result.model),
+                "ground_truth_accuracy": ground_truth_accuracy(
+                    result.policy, result.model, ground_truth
+                ),
+                "estimator": result.policy.estimator_,
+                "cv_accuracy": result.metrics.get("accuracy"),
+                "timings": result.metrics["timings"],
+            }
+        )
+        if it.dialogs_done in config.table_dialogs and result.dataset is not None:
+            tables[it.dialogs_done] = cross_validated_metrics(
+                result.policy,
+                result.dataset.X,
+                result.dataset.y,
+                folds=config.table_folds,
+                random_state=config.seed,
+            )
+
+    with threadpool_limits(1):
+        run_lifelong(env, teacher, theta0, pi_star, lifelong, rng, on_iteration=on_iteration)
+    if 1 in config.table_dialogs:
+        tables[1] = prep["teacher_table"]
+    return {
+        "teacher": teacher_name,
+        "variant": variant,
+        "timeline": timeline,
+        "tables": {str(k): v for k, v in sorted(tables.items())},
+        "seconds": time.perf_counter() - started,
+    }
+
+
+# --- the whole experiment ------------------------------------------------------------------
+@dataclass
+class ExperimentResult:
+    """Everything the report plots or tables, plus the settings."""
+
+    config: ExperimentConfig
+    preparations: dict[str, dict[str, Any]]
+    runs: list[dict[str, Any]]
+    seconds: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def settings(self) -> dict[str, Any]:
+        return asdict(self.config)
+
+
+ProgressCallback = Callable[[str], None]
+
+
+def _parallel(
+    jobs: Sequence[tuple[Callable[..., dict[str, Any]], tuple[Any, ...]]], n_jobs: int
+) -> Iterator[dict[str, Any]]:
+    if n_jobs == 1 or len(jobs) == 1:
+        for fn, args in jobs:
+            yield fn(*args)
+        return
+    from joblib import Parallel, delayed
+
+    runner = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator_unordered")
+    yield from runner(delayed(fn)(*args) for fn, args in jobs)
+
+
+def run_experiment(
+    config: ExperimentConfig | None = None, progress: ProgressCallback | None = None
+) -> ExperimentResult:
+    """Phase 1 (per teacher) then phase 2 (per teacher × variant), on `n_jobs` processes.
+
+    `progress` is called with a short description after each finished job.
+    """
+    config = config or ExperimentConfig()
+    started = time.perf_counter()
+    preparations: dict[str, dict[str, Any]] = {}
+    for prep in _parallel([(prepare_teacher, (t, config)) for t in config.teachers], config.n_jobs):
+        preparations[prep["teacher"]] = prep
+        if progress:
+            progress(f"demonstrations: {prep['teacher']}")
+    jobs = [
+        (run_variant, (preparations[t], v, config))
+        for t in config.teachers
+        for v in config.variants
+    ]
+    runs = []
+    for run in _parallel(jobs, config.n_jobs):
+        runs.append(run)
+        if progress:
+            progress(f"lifelong: {run['teacher']} {run['variant']}")
+    order = {
+        (t, v): i
+        for i, (t, v) in enumerate((t, v) for t in config.teachers for v in config.variants)
+    }
+    runs.sort(key=lambda r: order[(r["teacher"], r["variant"])])
+    return ExperimentResult(
+        config=config, preparations=preparations, runs=runs, seconds=time.perf_counter() - started
+    )
+
+
+def n_jobs_total(config: ExperimentConfig) -> int:
+    """How many progress steps `run_experiment` reports."""
+    return len(config.teachers) * (1 + len(config.variants))

@@ -1,0 +1,363 @@
+"""The experiment's outputs: table3.csv, report.md, fig4.png, fig5.png/csv, results.json."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ozmimic.sim.experiment import FIG4_PARAMETERS, ExperimentResult
+
+# Table 3 of the paper ("polite" teacher, lifelong model learning): (precision, recall)
+# at dialogs 1 (teacher dataset), 100, 300, 500; None where the act did not occur.
+PAPER_TABLE3: dict[str, tuple[tuple[float, float] | None, ...]] = {
+    "present": ((0.95, 0.99), (0.99, 0.99), (0.99, 0.99), (1.0, 0.99)),
+    "resume_present": ((0.9, 0.82), (1.0, 0.94), (0.88, 0.92), (0.97, 1.0)),
+    "offer_more": ((0.77, 0.77), (0.96, 0.93), (0.97, 0.92), (0.98, 0.99)),
+    "offer_questions": ((0.62, 0.87), (1.0, 0.99), (0.97, 0.94), (1.0, 0.91)),
+    "respond_on-topic": ((1.0, 1.0), (0.98, 1.0), (1.0, 1.0), None),
+    "respond_off-topic": ((1.0, 1.0), (0.89, 1.0), (0.98, 1.0), None),
+    "ask_repeat": ((1.0, 0.75), (1.0, 1.0), (1.0, 1.0), (1.0, 1.0)),
+    "end": ((0.78, 0.86), (0.95, 0.97), (0.96, 0.98), (0.96, 1.0)),
+}
+PAPER_DIALOGS = (1, 100, 300, 500)
+SUBSETS = ("interested", "chatter", "passive")
+
+
+def paper_means() -> dict[int, tuple[float, float]]:
+    """Mean precision and recall over the acts of each column of the paper's Table 3."""
+    out = {}
+    for col, dialog in enumerate(PAPER_DIALOGS):
+        cells = [v[col] for v in PAPER_TABLE3.values() if v[col] is not None]
+        out[dialog] = (
+            float(np.mean([c[0] for c in cells])),  # type: ignore[index]
+            float(np.mean([c[1] for c in cells])),  # type: ignore[index]
+        )
+    return out
+
+
+def table3_rows(result: ExperimentResult) -> list[dict[str, Any]]:
+    """Rows teacher, variant, dialog, act, precision, recall, support."""
+    rows = []
+    for run in result.runs:
+        for dialog, table in run["tables"].items():
+            if table is None:
+                continue
+            for act, cell in table["per_act"].items():
+                rows.append(
+                    {
+                        "teacher": run["teacher"],
+                        "variant": run["variant"],
+                        "dialog": int(dialog),
+                        "act": act,
+                        "precision": round(cell["precision"], 4),
+                        "recall": round(cell["recall"], 4),
+                        "support": cell["support"],
+                    }
+                )
+    return rows
+
+
+def fig5_rows(result: ExperimentResult) -> list[dict[str, Any]]:
+    """Rows teacher, variant, dialog, subset, accuracy."""
+    rows = []
+    for run in result.runs:
+        for point in run["timeline"]:
+            for subset, acc in point["ground_truth_accuracy"].items():
+                rows.append(
+                    {
+                        "teacher": run["teacher"],
+                        "variant": run["variant"],
+                        "dialog": point["dialog"],
+                        "subset": subset,
+                        "accuracy": round(acc, 4),
+                    }
+                )
+    return rows
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> None:
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def passive_finding(result: ExperimentResult, teacher: str = "polite") -> dict[str, Any] | None:
+    """Fig. 5's finding: passive-subset accuracy, dynamic vs static, after the last switch."""
+    runs = {r["variant"]: r for r in result.runs if r["teacher"] == teacher}
+    if not {"static", "dynamic"} <= set(runs) or "passive" not in result.config.user_types:
+        return None
+    schedule = result.config.schedule()
+    start = schedule.starts[list(schedule.types).index("passive")]
+    # Evaluations once the dataset holds only passive dialogs, and all after the switch.
+    full = start - 1 + result.config.horizon
+
+    def values(variant: str, first: int) -> list[float]:
+        return [
+            p["ground_truth_accuracy"]["passive"]
+            for p in runs[variant]["timeline"]
+            if p["dialog"] >= first and p["dialog"] > start - 1
+        ]
+
+    after = {v: values(v, start) for v in ("static", "dynamic")}
+    settled = {v: values(v, full) for v in ("static", "dynamic")}
+    return {
+        "teacher": teacher,
+        "passive_from_dialog": start,
+        "mean_after_switch": {v: float(np.mean(x)) if x else None for v, x in after.items()},
+        "mean_after_horizon": {v: float(np.mean(x)) if x else None for v, x in settled.items()},
+        "final": {v: runs[v]["timeline"][-1]["ground_truth_accuracy"]["passive"] for v in runs},
+    }
+
+
+def plot_fig4(result: ExperimentResult, path: Path) -> None:
+    """Learned model parameters over the lifetime, one panel per parameter (dynamic runs)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [label for label, _, _ in FIG4_PARAMETERS]
+    fig, axes = plt.subplots(1, len(labels), figsize=(4.2 * len(labels), 3.6), squeeze=False)
+    changes = result.config.changes
+    for ax, label in zip(axes[0], labels, strict=True):
+        for run in result.runs:
+            if run["variant"] != "dynamic":
+                continue
+            xs = [p["dialog"] for p in run["timeline"]]
+            ys = [p["parameters"][label] for p in run["timeline"]]
+            ax.plot(xs, ys, marker=".", label=run["teacher"])
+        for c in changes:
+            ax.axvline(c, color="grey", linestyle=":", linewidth=1)
+        ax.set_title(label, fontsize=8)
+        ax.set_xlabel("dialog")
+        ax.set_ylim(-0.02, 1.02)
+    axes[0][0].set_ylabel("probability")
+    axes[0][0].legend(fontsize=8)
+    types = " → ".join(result.config.user_types)
+    fig.suptitle(f"Fig. 4: learned parameters, H={result.config.horizon} ({types})", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_fig5(result: ExperimentResult, path: Path) -> None:
+    """Ground-truth subset accuracy over the lifetime: rows teachers, static | dynamic."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    teachers = list(dict.fromkeys(r["teacher"] for r in result.runs))
+    variants = list(dict.fromkeys(r["variant"] for r in result.runs))
+    fig, axes = plt.subplots(
+        len(teachers),
+        len(variants),
+        figsize=(5.5 * len(variants), 2.8 * len(teachers)),
+        squeeze=False,
+        sharey=True,
+    )
+    for run in result.runs:
+        ax = axes[teachers.index(run["teacher"])][variants.index(run["variant"])]
+        xs = [p["dialog"] for p in run["timeline"]]
+        for subset in run["timeline"][0]["ground_truth_accuracy"]:
+            ys = [p["ground_truth_accuracy"][subset] for p in run["timeline"]]
+            ax.plot(xs, ys, marker=".", label=f"{subset} subset")
+        for c in result.config.changes:
+            ax.axvline(c, color="grey", linestyle=":", linewidth=1)
+        ax.set_title(f"{run['teacher']}, {run['variant']}", fontsize=9)
+        ax.set_ylim(0.4, 1.01)
+        ax.set_xlabel("dialog")
+    for row in axes:
+        row[0].set_ylabel("accuracy")
+    axes[0][0].legend(fontsize=8, loc="lower left")
+    fig.suptitle("Fig. 5: effective policies on the ground-truth subsets", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _fmt(value: float | None) -> str:
+    return (
+        "-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.2f}"
+    )
+
+
+def markdown_table3(result: ExperimentResult, teacher: str, variant: str) -> str:
+    """Table 3 for one teacher/variant, with the paper's numbers beside ours for polite."""
+    run = next(
+        (r for r in result.runs if r["teacher"] == teacher and r["variant"] == variant), None
+    )
+    if run is None:
+        return ""
+    dialogs = sorted(int(d) for d in run["tables"])
+    acts = list(PAPER_TABLE3)
+    for table in run["tables"].values():
+        if table:
+            acts += [a for a in table["per_act"] if a not in acts]
+    with_paper = teacher == "polite"
+    header = ["act"]
+    for d in dialogs:
+        header += [f"P@{d}", f"R@{d}", f"n@{d}"] + ([f"paper P/R@{d}"] if with_paper else [])
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    means: dict[int, list[tuple[float, float]]] = {d: [] for d in dialogs}
+    for act in acts:
+        cells = [act]
+        for d in dialogs:
+            table = run["tables"].get(str(d))
+            cell = table["per_act"].get(act) if table else None
+            if cell:
+                cells += [_fmt(cell["precision"]), _fmt(cell["recall"]), str(cell["support"])]
+                means[d].append((cell["precision"], cell["recall"]))
+            else:
+                cells += ["-", "-", "0"]
+            if with_paper:
+                col = PAPER_DIALOGS.index(d) if d in PAPER_DIALOGS else None
+                ref = PAPER_TABLE3.get(act, (None,) * 4)[col] if col is not None else None
+                cells.append(f"{ref[0]:.2f}/{ref[1]:.2f}" if ref else "-")
+        lines.append("| " + " | ".join(cells) + " |")
+    mean_cells = ["**mean**"]
+    ref_means = paper_means()
+    for d in dialogs:
+        ps = [m[0] for m in means[d]]
+        rs = [m[1] for m in means[d]]
+        mean_cells += [
+            _fmt(float(np.mean(ps)) if ps else None),
+            _fmt(float(np.mean(rs)) if rs else None),
+            "",
+        ]
+        if with_paper:
+            ref = ref_means.get(d)
+            mean_cells.append(f"{ref[0]:.2f}/{ref[1]:.2f}" if ref else "-")
+    lines.append("| " + " | ".join(mean_cells) + " |")
+    return "\n".join(lines)
+
+
+def write_report(result: ExperimentResult, out: Path) -> dict[str, Path]:
+    """Write every output file into `out`; returns their paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "table3": out / "table3.csv",
+        "fig5_csv": out / "fig5.csv",
+        "fig4": out / "fig4.png",
+        "fig5": out / "fig5.png",
+        "results": out / "results.json",
+        "report": out / "report.md",
+    }
+    t3 = table3_rows(result)
+    _write_csv(
+        paths["table3"],
+        t3,
+        ["teacher", "variant", "dialog", "act", "precision", "recall", "support"],
+    )
+    _write_csv(
+        paths["fig5_csv"], fig5_rows(result), ["teacher", "variant", "dialog", "subset", "accuracy"]
+    )
+    plot_fig4(result, paths["fig4"])
+    plot_fig5(result, paths["fig5"])
+    finding = passive_finding(result)
+    results = {
+        "settings": result.settings(),
+        "seed": result.config.seed,
+        "seconds": result.seconds,
+        "paper_table3": {k: list(v) for k, v in PAPER_TABLE3.items()},
+        "table3": t3,
+        "fig5": fig5_rows(result),
+        "fig4": [
+            {
+                "teacher": r["teacher"],
+                "variant": r["variant"],
+                "dialog": p["dialog"],
+                **p["parameters"],
+            }
+            for r in result.runs
+            for p in r["timeline"]
+        ],
+        "passive_finding": finding,
+        "runs": result.runs,
+        "demonstrations": {
+            t: {
+                k: v
+                for k, v in p.items()
+                if k not in ("ground_truth", "theta0", "oracle", "pi_star")
+            }
+            for t, p in result.preparations.items()
+        },
+    }
+    paths["results"].write_text(json.dumps(results, indent=1, default=_json_default))
+    paths["report"].write_text(_report_markdown(result, finding))
+    return paths
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
+
+
+def _report_markdown(result: ExperimentResult, finding: dict[str, Any] | None) -> str:
+    c = result.config
+    parts = [
+        "# Experiment: lifelong imitation learning (paper, section 5)",
+        "",
+        f"Settings: {c.n_dialogs} dialogs, E={c.dialogs_per_iteration}, H={c.horizon}, "
+        f"β₁={c.beta_initial} ({c.beta_schedule}), users {' → '.join(c.user_types)} "
+        f"(switches after dialogs {', '.join(map(str, c.changes))}), seed {c.seed}, "
+        f"recogniser {c.recognizer_mode}; wall time {result.seconds:.0f} s.",
+        "",
+        "Precision and recall per dialog act of the effective policy, by "
+        f"{c.table_folds}-fold cross-validation over the dataset at that point (dialog 1: "
+        "the teacher dataset of the demonstrations; later: the last H dialogs), so no "
+        "prediction comes from a model trained on that turn. `n` is the support.",
+        "",
+    ]
+    for teacher in c.teachers:
+        for variant in ("dynamic", "static"):
+            if variant not in c.variants:
+                continue
+            parts += [
+                f"## Table 3 — {teacher}, {variant}",
+                "",
+                markdown_table3(result, teacher, variant),
+                "",
+            ]
+    parts += ["## Fig. 5 — the passive subset after the switch to passive users", ""]
+    if finding:
+        start = finding["passive_from_dialog"]
+        parts += [
+            f"Teacher {finding['teacher']}; passive users from dialog {start}.",
+            "",
+            "| passive-subset accuracy | static | dynamic | dynamic − static |",
+            "|---|---|---|---|",
+        ]
+        rows = (
+            ("mean, all evaluations after the switch", finding["mean_after_switch"]),
+            ("mean, once D holds only passive dialogs", finding["mean_after_horizon"]),
+            ("at the last dialog", finding["final"]),
+        )
+        for title, pair in rows:
+            s_, d_ = pair.get("static"), pair.get("dynamic")
+            diff = None if s_ is None or d_ is None else d_ - s_
+            parts.append(f"| {title} | {_fmt(s_)} | {_fmt(d_)} | {_fmt(diff)} |")
+        parts.append("")
+    else:
+        parts += ["(needs both variants and a passive phase)", ""]
+    parts += [
+        "Ground truth: each subset is the teacher's demonstration dialogs with one user "
+        "type, labelled by the teacher on the beliefs of that type's own dynamics (θ_k, "
+        "EM on teacher dialogs with that type); an effective policy (θ_i, π̂_i) filters "
+        "them with θ_i and is scored against those labels.",
+        "",
+        "![Fig. 4](fig4.png)",
+        "",
+        "![Fig. 5](fig5.png)",
+        "",
+    ]
+    return "\n".join(parts)

@@ -1,0 +1,134 @@
+"""The imitation policy on plain arrays: fitting, calibration, rare acts, save/load."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ozmimic.policy import ImitationPolicy
+from ozmimic.policy.features import DerivedFeatures
+
+
+def threshold_data(n: int = 600, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A teacher-like rule: thresholds on two features combined with a one-hot flag."""
+    rng = np.random.default_rng(seed)
+    X = rng.random((n, 6))
+    X[:, 2] = rng.random(n) < 0.3  # "previous act was respond"
+    y = np.where(
+        X[:, 0] >= 0.7,
+        np.where(X[:, 2] == 1, "resume_present", "present"),
+        np.where(X[:, 0] >= 0.35, "offer_more", "end"),
+    )
+    return X, y
+
+
+@pytest.mark.parametrize("estimator", ["linear_svm", "decision_tree", "gradient_boosting"])
+def test_round_trip_through_json_gives_identical_predictions(estimator: str) -> None:
+    X, y = threshold_data(300)
+    policy = ImitationPolicy(estimator=estimator, random_state=0).fit(X, y)
+    restored = ImitationPolicy.from_dict(json.loads(json.dumps(policy.to_dict())))
+    X_new, _ = threshold_data(200, seed=1)
+    assert np.array_equal(policy.predict_proba(X_new), restored.predict_proba(X_new))
+    assert np.array_equal(policy.predict(X_new), restored.predict(X_new))
+    assert restored.rank(X_new[0], k=3) == policy.rank(X_new[0], k=3)
+
+
+def test_saved_state_is_plain_json() -> None:
+    X, y = threshold_data(200)
+    d = ImitationPolicy().fit(X, y).to_dict()
+    text = json.dumps(d)  # raises on numpy scalars/arrays or pickled blobs
+    assert "pickle" not in text and d["model"]["kind"] in ("linear", "tree")
+
+
+def test_compiled_boosting_matches_scikit_learn() -> None:
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    X, y = threshold_data(300)
+    policy = ImitationPolicy(estimator="gradient_boosting").fit(X, y)
+    _, y_idx = np.unique(y, return_inverse=True)
+    reference = HistGradientBoostingClassifier(
+        max_iter=40, learning_rate=0.2, max_leaf_nodes=15, early_stopping=False, random_state=0
+    ).fit(X, y_idx)
+    assert np.allclose(policy.predict_proba(X), reference.predict_proba(X), atol=1e-12)
+
+
+def test_auto_prefers_the_tree_on_threshold_rules_and_imitates_well() -> None:
+    X, y = threshold_data(600)
+    policy = ImitationPolicy(estimator="auto").fit(X, y)
+    assert set(policy.cv_scores_) == {"linear_svm", "decision_tree"}
+    assert policy.estimator_ == "decision_tree"
+    assert policy.cv_scores_["decision_tree"] > policy.cv_scores_["linear_svm"]
+    X_new, y_new = threshold_data(400, seed=5)
+    assert np.mean(policy.predict(X_new) == y_new) > 0.95
+
+
+def test_probabilities_are_distributions_and_rank_is_sorted() -> None:
+    X, y = threshold_data(300)
+    for estimator in ("linear_svm", "decision_tree"):
+        policy = ImitationPolicy(estimator=estimator).fit(X, y)
+        p = policy.predict_proba(X)
+        assert p.shape == (len(X), len(policy.classes_))
+        assert np.allclose(p.sum(axis=1), 1.0) and (p >= 0).all()
+        ranking = policy.rank(X[0], k=3)
+        assert len(ranking) == 3
+        assert [r[1] for r in ranking] == sorted((r[1] for r in ranking), reverse=True)
+        assert ranking[0][0] == policy.predict(X[:1])[0]
+
+
+def test_linear_probabilities_are_calibrated_not_overconfident() -> None:
+    # Labels with 20% noise: a calibrated model cannot be ~100% sure of most points.
+    rng = np.random.default_rng(3)
+    X = rng.random((800, 2))
+    y = np.where(X[:, 0] > 0.5, "a", "b")
+    flip = rng.random(800) < 0.2
+    y[flip] = np.where(y[flip] == "a", "b", "a")
+    policy = ImitationPolicy(estimator="linear_svm").fit(X, y)
+    confidence = policy.predict_proba(X).max(axis=1)
+    accuracy = np.mean(policy.predict(X) == y)
+    assert abs(confidence.mean() - accuracy) < 0.08
+
+
+def test_single_act_dataset_gives_a_constant_policy() -> None:
+    X = np.random.default_rng(0).random((10, 3))
+    policy = ImitationPolicy().fit(X, ["present"] * 10)
+    assert list(policy.predict(X[:3])) == ["present"] * 3
+    assert policy.rank(X[0], k=3) == [("present", 1.0)]
+    restored = ImitationPolicy.from_dict(json.loads(json.dumps(policy.to_dict())))
+    assert restored.rank(X[1]) == [("present", 1.0)]
+
+
+def test_rare_and_absent_acts() -> None:
+    X, y = threshold_data(300)
+    y = y.copy()
+    y[0] = "ask_repeat"  # a single example: must not crash cross-validation
+    policy = ImitationPolicy().fit(X, y)
+    assert "ask_repeat" in policy.classes_
+    # acts never used by the teacher are never suggested
+    assert set(policy.predict(np.random.default_rng(9).random((500, 6)))) <= set(y)
+    assert "respond_off-topic" not in [a for a, _ in policy.rank(X[1], k=10)]
+
+
+def test_tiny_datasets_do_not_crash() -> None:
+    X = np.array([[0.1], [0.9], [0.8]])
+    policy = ImitationPolicy().fit(X, ["end", "present", "present"])
+    assert policy.predict([[0.95]])[0] in ("end", "present")
+    assert policy.cv_predictions_ is None  # too small to cross-validate
+
+
+def test_derived_features_are_used_and_saved() -> None:
+    X, y = threshold_data(300)
+    derived = DerivedFeatures(max_blocks=((0, 1),), sum_groups=((2, 3),), names=("m", "s"))
+    policy = ImitationPolicy(estimator="decision_tree", derived=derived).fit(X, y)
+    restored = ImitationPolicy.from_dict(json.loads(json.dumps(policy.to_dict())))
+    assert restored.derived == derived
+    assert np.array_equal(policy.predict_proba(X), restored.predict_proba(X))
+    with pytest.raises(ValueError, match="expected 6 features"):
+        policy.predict(X[:, :5])
+
+
+def test_unknown_estimator_is_refused() -> None:
+    X, y = threshold_data(50)
+    with pytest.raises(ValueError, match="unknown estimator"):
+        ImitationPolicy(estimator="magic").fit(X, y)
