@@ -8,7 +8,7 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
@@ -16,6 +16,9 @@ from rich.table import Table
 from sqlalchemy.orm import Session
 
 from ozmimic.settings import Settings
+
+if TYPE_CHECKING:
+    from ozmimic.runtime import Runtime
 
 app = typer.Typer(help="ozmimic: a Wizard-of-Oz console that learns.", no_args_is_help=True)
 db_app = typer.Typer(help="Database schema and backups.", no_args_is_help=True)
@@ -180,7 +183,7 @@ def user_create(
 
 
 @contextmanager
-def _runtime() -> Iterator[object]:
+def _runtime() -> Iterator[Runtime]:
     from ozmimic.app import build_runtime
     from ozmimic.db.migrate import upgrade
     from ozmimic.models_registry.service import ensure_handcrafted_model
@@ -202,20 +205,19 @@ def model_list() -> None:
     from ozmimic.models_registry import service
 
     table = Table("id", "active", "source", "parent", "policy", "dialogs", "accuracy", "created")
-    with _runtime() as runtime:
-        with runtime.read_sessionmaker() as session:  # type: ignore[attr-defined]
-            for v in service.list_versions(session):
-                accuracy = v.metrics.get("accuracy")
-                table.add_row(
-                    str(v.id),
-                    "*" if v.active else "",
-                    v.source,
-                    str(v.parent_id or ""),
-                    "yes" if v.has_policy else "",
-                    str(v.n_dialogs),
-                    f"{accuracy:.3f}" if isinstance(accuracy, float) else "",
-                    str(v.created_at),
-                )
+    with _runtime() as runtime, runtime.read_sessionmaker() as session:
+        for v in service.list_versions(session):
+            accuracy = v.metrics.get("accuracy")
+            table.add_row(
+                str(v.id),
+                "*" if v.active else "",
+                v.source,
+                str(v.parent_id or ""),
+                "yes" if v.has_policy else "",
+                str(v.n_dialogs),
+                f"{accuracy:.3f}" if isinstance(accuracy, float) else "",
+                str(v.created_at),
+            )
     Console().print(table)
 
 
@@ -227,8 +229,8 @@ def model_activate(version_id: Annotated[int, typer.Argument(help="Version id.")
 
     with _runtime() as runtime:
         try:
-            with runtime.sessionmaker.begin() as session:  # type: ignore[attr-defined]
-                service.activate(session, runtime, version_id, "cli")  # type: ignore[arg-type]
+            with runtime.sessionmaker.begin() as session:
+                service.activate(session, runtime, version_id, "cli")
         except ServiceError as error:
             console.print(f"[red]{error.message}[/red]")
             raise typer.Exit(1) from error
@@ -246,7 +248,7 @@ def model_export(
 
     with _runtime() as runtime:
         try:
-            with runtime.read_sessionmaker() as session:  # type: ignore[attr-defined]
+            with runtime.read_sessionmaker() as session:
                 exported = service.export_version(session, version_id)
         except ServiceError as error:
             console.print(f"[red]{error.message}[/red]")
@@ -270,11 +272,17 @@ def model_retrain(
 
     with _runtime() as runtime:
         try:
-            with service.retrain_lock(runtime):  # type: ignore[arg-type]
-                base_id, result, seconds, n = service.run_retrain(runtime, horizon)  # type: ignore[arg-type]
-                with runtime.sessionmaker.begin() as session:  # type: ignore[attr-defined]
+            with service.retrain_lock(runtime):
+                base_id, result, seconds, n = service.run_retrain(runtime, horizon)
+                with runtime.sessionmaker.begin() as session:
                     info = service.store_retrained(
-                        session, runtime, base_id, result, n, "cli", activate  # type: ignore[arg-type]
+                        session,
+                        runtime,
+                        base_id,
+                        result,
+                        n,
+                        "cli",
+                        activate,
                     )
         except ServiceError as error:
             console.print(f"[red]{error.message}[/red]")
@@ -301,7 +309,9 @@ def robot_sim(
     dialogs: Annotated[int, typer.Option(help="Dialogs per robot.")] = 5,
     mode: Annotated[str, typer.Option(help="wizard | dagger | autonomous")] = "wizard",
     beta: Annotated[float | None, typer.Option(help="dagger β.")] = None,
-    teacher: Annotated[str, typer.Option(help="Scripted wizard: polite|strict|guessing")] = "polite",
+    teacher: Annotated[
+        str, typer.Option(help="Scripted wizard: polite|strict|guessing")
+    ] = "polite",
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
 ) -> None:
     """Run N simulated robots with simulated visitors and a scripted wizard against a server."""

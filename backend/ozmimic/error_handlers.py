@@ -53,6 +53,10 @@ async def _validation_error(_: Request, error: Exception) -> JSONResponse:
             continue
         seen.add(text)
         problems.append({"field": field, "message": text, "type": item.get("type", "")})
+    # A union reports every member it tried; the deepest location is the one that matters.
+    problems = [
+        p for p in problems if not any(q["field"].startswith(p["field"] + ".") for q in problems)
+    ]
     message = "; ".join(p["message"] for p in problems) or "invalid request"
     first = problems[0]["field"] if problems else None
     return JSONResponse(_body("validation_error", message, first, errors=problems), status_code=422)

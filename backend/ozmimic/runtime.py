@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 from typing import Annotated
 
 from fastapi import Depends, Request
-from sqlalchemy import Engine
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy import Engine, orm
+from sqlalchemy.orm import Session
 
 from ozmimic.auth.limiter import LoginRateLimiter
 from ozmimic.domain import Domain
@@ -25,8 +25,8 @@ class Runtime:
     settings: Settings
     domain: Domain
     engine: Engine
-    sessionmaker: sessionmaker[Session]
-    read_sessionmaker: sessionmaker[Session]
+    sessionmaker: orm.sessionmaker[Session]
+    read_sessionmaker: orm.sessionmaker[Session]
     models: ActiveModelCache
     bus: EventBus
     waiters: DialogWaiters

@@ -2,7 +2,7 @@
 
 Revision ID: 0001_initial
 Revises:
-Create Date: 2026-12-12 12:55:46.057523
+Create Date: 2026-12-12 13:02:27.613562
 """
 
 from collections.abc import Sequence
@@ -183,7 +183,7 @@ def upgrade() -> None:
         sa.Column("excluded", sa.Boolean(), nullable=False),
         sa.Column("observation", sa.JSON(), nullable=True),
         sa.Column("observed_at", sa.DateTime(timezone=True), nullable=True),
-        sa.Column("belief", sa.JSON(), nullable=True),
+        sa.Column("belief_state", sa.JSON(), nullable=True),
         sa.Column("marginals", sa.JSON(), nullable=True),
         sa.ForeignKeyConstraint(
             ["dialog_id"],

@@ -81,7 +81,7 @@ def login(body: LoginRequest, request: Request, response: Response, session: Ses
         path="/",
     )
     return LoginResponse(
-        user=MeResponse(kind="user", name=user.username, role=user.role),  # type: ignore[arg-type]
+        user=MeResponse(kind="user", name=user.username, role=user.role),
         csrf_token=started.csrf_token,
     )
 

@@ -12,7 +12,7 @@ from sqlalchemy.orm import Session
 _ON_COMMIT = "ozmimic_on_commit"
 
 
-def on_commit(session: Session, callback: Callable[[], None]) -> None:
+def on_commit(session: Session, callback: Callable[[], object]) -> None:
     """Run ``callback`` once the session's transaction has committed (never on rollback).
 
     Events and long-poll wake-ups go through here so nobody hears of a turn that was not stored.

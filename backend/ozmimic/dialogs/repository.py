@@ -62,7 +62,7 @@ class DialogRepository:
         )
         return bool(result.rowcount)  # type: ignore[attr-defined]
 
-    def list(
+    def search(
         self,
         robot: str | None = None,
         status: str | None = None,

@@ -186,7 +186,7 @@ class TurnOut(BaseModel):
     label_reason: str | None
     excluded: bool
     observation: dict[str, Any] | None
-    belief: Marginals | None = Field(description="Marginals of b_turn once observed")
+    belief: Marginals | None = Field(default=None, description="Marginals of b_turn once observed")
     model_version_id: int | None
     opened_at: datetime
     decided_at: datetime | None

@@ -46,14 +46,14 @@ def dialog_out(dialog: Dialog, current: Turn | None) -> DialogOut:
     return DialogOut(
         id=dialog.id,
         robot=dialog.robot,
-        mode=dialog.mode,  # type: ignore[arg-type]
+        mode=dialog.mode,
         beta=dialog.beta,
         exhibit=dialog.exhibit,
         metadata=dialog.meta,
-        status=dialog.status,  # type: ignore[arg-type]
+        status=dialog.status,
         turn=dialog.current_turn,
         belief=dialog.marginals,
-        suggestion=current.suggestion if current is not None else None,  # type: ignore[arg-type]
+        suggestion=current.suggestion if current is not None else None,
         model_version_id=dialog.model_version_id,
         created_by=dialog.created_by,
         created_at=dialog.created_at,
@@ -251,7 +251,7 @@ class DialogService:
             action=turn.act,
             summary_act=turn.summary_act or self.domain.summary_of(turn.act),
             speech_act=turn.speech_act,
-            source=turn.source,  # type: ignore[arg-type]
+            source=turn.source,
             confidence=turn.confidence,
         )
 
@@ -267,7 +267,6 @@ class DialogService:
             if body.user_act is not None:
                 self._check_user_act(body.user_act, "user_act")
             user_act = body.user_act
-        speech: dict[str, str | dict[str, float] | None] = {}
         for name in ("o_more", "o_quest"):
             value = getattr(body, name)
             states = self.domain.variables[name].states
@@ -277,9 +276,10 @@ class DialogService:
                         f"{name}: unknown value {state!r}; known values: {', '.join(states)}",
                         field=name,
                     )
-            speech[name] = value
         attention = float(body.attention) if isinstance(body.attention, float) else body.attention
-        return Evidence(user_act=user_act, attention=attention, **speech)
+        return Evidence(
+            user_act=user_act, attention=attention, o_more=body.o_more, o_quest=body.o_quest
+        )
 
     def _check_user_act(self, act: str, field: str) -> None:
         if act not in self.domain.user_act_names:
@@ -315,7 +315,7 @@ class DialogService:
         marginals = marginals_json(posterior.marginals)
         turn.observation = body.model_dump(mode="json", exclude={"turn"}, exclude_none=True)
         turn.observed_at = utcnow()
-        turn.belief = state.to_dict()
+        turn.belief_state = state.to_dict()
         turn.marginals = marginals
         done = turn.act == self.domain.end_act
         values: dict[str, Any] = {"belief": state.to_dict(), "marginals": marginals}
@@ -337,7 +337,7 @@ class DialogService:
         result = ObservationResult(
             turn=body.turn,
             belief=marginals,
-            suggestion=suggestion,  # type: ignore[arg-type]
+            suggestion=suggestion,
             done=done,
             next_turn=None if done else body.turn + 1,
         )
@@ -395,7 +395,7 @@ class DialogService:
             turn=body.turn,
             action=turn.act or body.action,
             executed=executed,
-            source=turn.source or "wizard",  # type: ignore[arg-type]
+            source=turn.source or "wizard",
             label=body.action,
         )
         request.remember(self.session, 200, result.model_dump(mode="json"))
@@ -473,5 +473,5 @@ class DialogService:
     ) -> list[DialogOut]:
         if self.principal.role == "robot":
             robot = self.principal.robot
-        dialogs = self.dialogs.list(robot, status, limit, offset)
+        dialogs = self.dialogs.search(robot, status, limit, offset)
         return [dialog_out(d, None) for d in dialogs]

@@ -55,5 +55,5 @@ class Turn(Base):
     excluded: Mapped[bool] = mapped_column(Boolean, default=False)
     observation: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
     observed_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
-    belief: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
+    belief_state: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
     marginals: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)

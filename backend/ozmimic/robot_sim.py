@@ -1,0 +1,169 @@
+"""`ozmimic robot-sim`: N simulated robots, each with simulated visitors and a scripted wizard.
+
+Every robot is a thread speaking only the public HTTP API (``ozmimic.client``): it opens a
+dialog, the scripted teacher decides (or labels) each turn from the belief the server
+returned, the robot long-polls for the act, lets its visitor react, and reports the
+observation. The whole loop runs without hardware.
+"""
+
+from __future__ import annotations
+
+import random
+import statistics
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from ozmimic.client import RobotClient, WizardClient
+
+MAX_TURNS = 40
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    url: str
+    admin_token: str
+    robots: int = 4
+    dialogs_per_robot: int = 5
+    mode: str = "wizard"
+    beta: float | None = None
+    teacher: str = "polite"
+    user_kind: str = "mixture"
+    seed: int = 0
+    robot_prefix: str = "sim-robot"
+
+
+@dataclass
+class SimulationReport:
+    dialogs: int = 0
+    turns: int = 0
+    seconds: float = 0.0
+    observation_ms: list[float] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+    dialog_ids: list[int] = field(default_factory=list)
+
+    @property
+    def p50_ms(self) -> float:
+        return statistics.median(self.observation_ms) if self.observation_ms else 0.0
+
+    @property
+    def p99_ms(self) -> float:
+        if not self.observation_ms:
+            return 0.0
+        ordered = sorted(self.observation_ms)
+        return ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))]
+
+
+class _Marginals:
+    """Adapter: the teachers read `.marginals`, which is what the server returns."""
+
+    def __init__(self, marginals: Mapping[str, Mapping[str, float]]) -> None:
+        self.marginals = marginals
+
+
+Visitor = Callable[[str], dict[str, Any]]
+
+
+def make_visitor_factory(user_kind: str, seed: int) -> Callable[[int], Visitor]:
+    """Visitors from ``ozmimic.sim`` (the paper's user simulator behind a noisy recogniser)."""
+    import numpy as np
+
+    from ozmimic.sim.environment import SimulatedEnvironment
+    from ozmimic.sim.recognizer import Recognizer
+    from ozmimic.sim.users import make_user
+
+    def factory(index: int) -> Visitor:
+        rng = np.random.default_rng(seed * 100_003 + index)
+        environment = SimulatedEnvironment(lambda _: make_user(user_kind, rng), Recognizer(rng))
+        environment.reset(index)
+
+        def react(act: str) -> dict[str, Any]:
+            evidence = environment.observe(act)
+            observed: dict[str, Any] = {}
+            for name in ("user_act", "attention", "o_more", "o_quest"):
+                value = getattr(evidence, name)
+                if value is not None:
+                    observed[name] = dict(value) if isinstance(value, Mapping) else value
+            return observed
+
+        return react
+
+    return factory
+
+
+def _run_robot(
+    index: int,
+    config: SimulationConfig,
+    robot_token: str,
+    wizard_token: str,
+    report: SimulationReport,
+    lock: threading.Lock,
+) -> None:
+    from ozmimic.policy import get_teacher
+
+    name = f"{config.robot_prefix}-{index}"
+    teacher = get_teacher(config.teacher)
+    visitors = make_visitor_factory(config.user_kind, config.seed)
+    rng = random.Random(config.seed * 7919 + index)
+    with (
+        RobotClient(config.url, robot_token) as robot,
+        WizardClient(config.url, wizard_token) as wizard,
+    ):
+        for number in range(config.dialogs_per_robot):
+            visitor = visitors(index * 10_000 + number + rng.randrange(1000))
+            dialog = robot.open_dialog(name, config.mode, beta=config.beta)
+            belief: Mapping[str, Mapping[str, float]] = dialog.belief
+            previous: str | None = None
+            turns = 0
+            for turn in range(1, MAX_TURNS + 1):
+                wanted = teacher.decide(_Marginals(belief), previous)
+                wizard.decide(dialog.id, turn, wanted)
+                action = robot.next_action(dialog.id, wait=10.0)
+                if action is None:
+                    raise RuntimeError(f"dialog {dialog.id} turn {turn}: no act after 10 s")
+                observed = visitor(action.action)
+                started = time.perf_counter()
+                result = robot.observe(dialog.id, turn, **observed)
+                elapsed = (time.perf_counter() - started) * 1000.0
+                turns += 1
+                with lock:
+                    report.observation_ms.append(elapsed)
+                belief, previous = result.belief, action.action
+                if result.done:
+                    break
+            else:
+                robot.end(dialog.id, "max_turns")
+            with lock:
+                report.dialogs += 1
+                report.turns += turns
+                report.dialog_ids.append(dialog.id)
+
+
+def run_simulation(config: SimulationConfig) -> SimulationReport:
+    """Run every robot to completion; errors are collected, not raised."""
+    report = SimulationReport()
+    lock = threading.Lock()
+    with WizardClient(config.url, config.admin_token) as admin:
+        wizard_token = admin.create_token("robot-sim wizard", "wizard")
+        robot_tokens = [
+            admin.create_token(f"robot-sim {i}", "robot", f"{config.robot_prefix}-{i}")
+            for i in range(config.robots)
+        ]
+
+    def guarded(index: int) -> None:
+        try:
+            _run_robot(index, config, robot_tokens[index], wizard_token, report, lock)
+        except Exception as error:  # a failing robot must not hide the others' results
+            with lock:
+                report.errors.append(f"robot {index}: {error!r}")
+
+    started = time.perf_counter()
+    threads = [threading.Thread(target=guarded, args=(i,)) for i in range(config.robots)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    report.seconds = time.perf_counter() - started
+    return report
