@@ -11,7 +11,7 @@ import itertools
 import threading
 import time
 from collections import deque
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -72,6 +72,16 @@ class EventBus:
         self._subscribers: set[_Subscriber] = set()
         self._lock = threading.Lock()
         self._loop: asyncio.AbstractEventLoop | None = None
+        # Called with every event published here (not with injected ones): the PostgreSQL
+        # relay forwards them to the other replicas.
+        self._forwarders: list[Callable[[LiveEvent], None]] = []
+
+    def add_forwarder(self, forward: Callable[[LiveEvent], None]) -> None:
+        self._forwarders.append(forward)
+
+    def remove_forwarder(self, forward: Callable[[LiveEvent], None]) -> None:
+        if forward in self._forwarders:
+            self._forwarders.remove(forward)
 
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
         self._loop = loop
@@ -88,17 +98,38 @@ class EventBus:
             event = LiveEvent(
                 f"{self.boot}-{next(self._sequence)}", type, dialog_id, turn, robot, payload
             )
-            self._buffer.append(event)
-            targets = [s for s in self._subscribers if s.wants(event)]
+            targets = self._buffer_locked(event)
+        self._deliver(event, targets)
+        for forward in list(self._forwarders):
+            forward(event)
+        return event
+
+    def inject(self, event: LiveEvent) -> None:
+        """Deliver an event published by another process (kept with its own id)."""
+        with self._lock:
+            targets = self._buffer_locked(event)
+        self._deliver(event, targets)
+
+    def _buffer_locked(self, event: LiveEvent) -> list[_Subscriber]:
+        self._buffer.append(event)
+        return [s for s in self._subscribers if s.wants(event)]
+
+    def _deliver(self, event: LiveEvent, targets: list[_Subscriber]) -> None:
         loop = self._loop
         if loop is not None and not loop.is_closed():
             for subscriber in targets:
                 loop.call_soon_threadsafe(subscriber.queue.put_nowait, event)
-        return event
 
     def _replay(self, last_event_id: str | None, subscriber: _Subscriber) -> list[LiveEvent]:
         if not last_event_id:
             return []
+        # The buffer also holds other replicas' events (in arrival order), so resume after
+        # the position of the id when it is there; a client behind a round-robin proxy
+        # may reconnect to a different replica than the one that sent the id.
+        ids = [e.id for e in self._buffer]
+        if last_event_id in ids:
+            position = ids.index(last_event_id)
+            return [e for e in list(self._buffer)[position + 1 :] if subscriber.wants(e)]
         boot, _, seq = last_event_id.partition("-")
         after = int(seq) if boot == self.boot and seq.isdigit() else 0
         return [
