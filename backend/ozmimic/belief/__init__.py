@@ -10,6 +10,7 @@ True
 """
 
 from ozmimic.belief.evidence import Evidence
+from ozmimic.belief.learning import DialogRecord, ParameterLearner, log_likelihood
 from ozmimic.belief.model import DialogModel
 from ozmimic.belief.tracker import BeliefState, BeliefTracker, ImpossibleEvidenceError, Posterior
 
@@ -17,7 +18,10 @@ __all__ = [
     "BeliefState",
     "BeliefTracker",
     "DialogModel",
+    "DialogRecord",
     "Evidence",
     "ImpossibleEvidenceError",
+    "ParameterLearner",
     "Posterior",
+    "log_likelihood",
 ]

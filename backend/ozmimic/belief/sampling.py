@@ -1,0 +1,118 @@
+"""Draw synthetic dialogs from the DBN itself (for EM tests and benchmarks).
+
+This is the model's own generative story, not a user simulator: the rule-based
+simulator of the paper lives in `ozmimic.sim`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ozmimic.belief.evidence import Evidence
+from ozmimic.belief.learning import DialogRecord
+from ozmimic.belief.model import DialogModel
+from ozmimic.domain import PREVIOUS_PREFIX
+
+ActChooser = Callable[[np.random.Generator, int, str | None], str]
+
+
+@dataclass(frozen=True)
+class SampledDialog:
+    """A sampled dialog: what the robot saw (`record`) and the hidden truth per turn."""
+
+    record: DialogRecord
+    hidden: list[dict[str, str]]
+    observed: list[dict[str, str]]
+
+
+def uniform_acts(domain_acts: Sequence[str]) -> ActChooser:
+    """An act chooser that picks every dialog act equally often (but never `end` early)."""
+
+    def choose(rng: np.random.Generator, turn: int, previous: str | None) -> str:
+        return domain_acts[int(rng.integers(len(domain_acts)))]
+
+    return choose
+
+
+def sample_dialogs(
+    model: DialogModel,
+    n_dialogs: int,
+    n_turns: int,
+    seed: int = 0,
+    choose_act: ActChooser | None = None,
+) -> list[SampledDialog]:
+    """Sample `n_dialogs` dialogs of `n_turns` turns with hard observations.
+
+    Acts come from `choose_act(rng, turn, previous_act)` (uniform over the dialog acts
+    by default, so that every summary act is well represented).
+    """
+    domain = model.domain
+    rng = np.random.default_rng(seed)
+    choose = choose_act or uniform_acts(domain.system_act_names)
+    order = _topological(model)
+    action = domain.action_variable.name
+    result = []
+    for _ in range(n_dialogs):
+        previous: dict[str, int] = {}
+        for name, dist in model.initial.items():
+            previous[name] = int(rng.choice(len(dist), p=dist))
+        acts: list[str] = []
+        evidence: list[Evidence | None] = []
+        hidden: list[dict[str, str]] = []
+        observed: list[dict[str, str]] = []
+        last: str | None = None
+        for turn in range(1, n_turns + 1):
+            act = choose(rng, turn, last)
+            current: dict[str, int] = {action: domain.summary_of(act) - 1}
+            for name in order:
+                var = domain.variables[name]
+                index = tuple(
+                    previous[p.removeprefix(PREVIOUS_PREFIX)]
+                    if p.startswith(PREVIOUS_PREFIX)
+                    else current[p]
+                    for p in var.parents
+                )
+                row = model.cpds[name][index]
+                current[name] = int(rng.choice(len(row), p=row))
+            states = {n: domain.variables[n].states[i] for n, i in current.items() if n != action}
+            hidden.append({n: s for n, s in states.items() if domain.variables[n].is_hidden})
+            obs = {n: s for n, s in states.items() if domain.variables[n].kind == "observation"}
+            observed.append(obs)
+            acts.append(act)
+            evidence.append(_as_evidence(obs))
+            previous = current
+            last = act
+        result.append(SampledDialog(DialogRecord(acts, evidence), hidden, observed))
+    return result
+
+
+def _as_evidence(observed: dict[str, str]) -> Evidence:
+    rest = {n: v for n, v in observed.items() if n not in ("o_more", "o_quest", "o_att")}
+    attention = observed.get("o_att")
+    return Evidence(
+        o_more=observed.get("o_more"),
+        o_quest=observed.get("o_quest"),
+        attention=None if attention is None else attention == "true",
+        observations=rest,
+    )
+
+
+def _topological(model: DialogModel) -> list[str]:
+    domain = model.domain
+    order: list[str] = []
+    pending = [n for n in model.cpds]
+    while pending:
+        for name in pending:
+            parents = [
+                p
+                for p in domain.variables[name].parents
+                if not p.startswith(PREVIOUS_PREFIX) and p != domain.action_variable.name
+            ]
+            if all(p in order for p in parents):
+                order.append(name)
+                pending.remove(name)
+                break
+    return order
