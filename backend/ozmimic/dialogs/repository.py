@@ -77,8 +77,12 @@ class DialogRepository:
         return list(self.session.scalars(query))
 
     def last_ended(self, limit: int) -> list[Dialog]:
+        # A dialog a reviewer excluded is left out of training altogether (EM and policy).
         query = (
-            select(Dialog).where(Dialog.status == "ended").order_by(Dialog.id.desc()).limit(limit)
+            select(Dialog)
+            .where(Dialog.status == "ended", Dialog.excluded.is_(False))
+            .order_by(Dialog.id.desc())
+            .limit(limit)
         )
         return list(reversed(list(self.session.scalars(query))))
 
