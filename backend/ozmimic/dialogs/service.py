@@ -129,6 +129,8 @@ class DialogService:
                 field="mode",
             )
         beta = DEFAULT_BETA[body.mode] if body.beta is None else body.beta
+        if body.mode == "dagger" and body.beta is None and loaded.dagger_beta is not None:
+            beta = loaded.dagger_beta  # β_i of Algorithm 1, set by the retrain
         if body.mode == "wizard":
             beta = 1.0
         state = loaded.tracker.initial_state()

@@ -26,6 +26,8 @@ class LoadedModel:
     model: Any  # ozmimic.belief.DialogModel
     tracker: Any  # ozmimic.belief.BeliefTracker
     policy: Any | None  # ozmimic.policy.ImitationPolicy
+    # β for dagger dialogs opened without one: the retrain's β schedule (None: default).
+    dagger_beta: float | None = None
 
     def suggest(self, features: Any, k: int = 3) -> dict[str, Any] | None:
         """The policy's suggestion for φ(b), or None while no policy is trained."""
@@ -50,7 +52,7 @@ def build_loaded_model(version: ModelVersion, domain: Domain) -> LoadedModel:
         from ozmimic.policy import ImitationPolicy
 
         policy = ImitationPolicy.from_dict(version.policy)
-    return LoadedModel(version.id, model, BeliefTracker(model), policy)
+    return LoadedModel(version.id, model, BeliefTracker(model), policy, version.dagger_beta)
 
 
 class ActiveModelCache:
