@@ -24,10 +24,12 @@ from ozmimic.error_handlers import install_error_handlers
 from ozmimic.events.bus import EventBus
 from ozmimic.events.router import router as events_router
 from ozmimic.events.waiters import DialogWaiters
-from ozmimic.middleware import BodySizeLimitMiddleware, RequestIdMiddleware
+from ozmimic.middleware import BodySizeLimitMiddleware
 from ozmimic.models_registry.cache import ActiveModelCache
 from ozmimic.models_registry.router import router as models_router
 from ozmimic.models_registry.service import ensure_handcrafted_model
+from ozmimic.ops.middleware import ObservabilityMiddleware
+from ozmimic.ops.router import router as ops_router
 from ozmimic.runtime import Runtime
 from ozmimic.settings import Settings, get_settings
 
@@ -87,14 +89,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     install_error_handlers(app)
     app.add_middleware(BodySizeLimitMiddleware, max_bytes=settings.max_body_bytes)
-    app.add_middleware(RequestIdMiddleware)
+    # Outermost: request id, access log and metrics also cover 413s from the size limit.
+    app.add_middleware(ObservabilityMiddleware)
 
     @app.get("/health", operation_id="getHealth", response_model=Health, tags=["operations"])
     def health() -> Health:
         """Liveness; the only API route that needs no credentials."""
         return Health(status="ok", version=__version__)
 
-    for router in (auth_router, domain_router, dialogs_router, models_router, events_router):
+    for router in (
+        ops_router,
+        auth_router,
+        domain_router,
+        dialogs_router,
+        models_router,
+        events_router,
+    ):
         app.include_router(router)
     _mount_console(app, static_root(settings))
     return app

@@ -73,9 +73,11 @@ def serve(
     import uvicorn
 
     from ozmimic.app import create_app
+    from ozmimic.ops.logging import configure_logging
     from ozmimic.seed import ensure_admin
 
     settings = _settings()
+    configure_logging(settings.log_level, settings.log_format)
     if not _is_loopback(host) and not settings.admin_password:
         console.print(
             f"[red]refusing to bind to {host}:[/red] set OZMIMIC_ADMIN_PASSWORD before serving "
@@ -92,7 +94,15 @@ def serve(
         )
     else:
         console.print(f"Serving on http://{shown}:{port}")
-    uvicorn.run(create_app(settings), host=host, port=port, log_level="warning", access_log=False)
+    # Our middleware writes the access log (JSON, with the request id); uvicorn's is off.
+    uvicorn.run(
+        create_app(settings),
+        host=host,
+        port=port,
+        log_level="warning",
+        access_log=False,
+        log_config=None,
+    )
 
 
 @db_app.command("upgrade")
@@ -103,6 +113,41 @@ def db_upgrade() -> None:
     settings = _settings()
     upgrade(settings.database_url)
     console.print(f"database at head: {settings.database_url}")
+
+
+@db_app.command("backup")
+def db_backup(
+    path: Annotated[Path, typer.Argument(help="File to write (replaced atomically).")],
+) -> None:
+    """Copy the database to PATH while it serves (SQLite online backup, or pg_dump -Fc)."""
+    from ozmimic.ops.backup import BackupError, backup
+
+    settings = _settings()
+    try:
+        result = backup(settings.database_url, path)
+    except BackupError as error:
+        console.print(f"[red]backup failed:[/red] {error}")
+        raise typer.Exit(1) from error
+    console.print(f"{result.kind} backup written to {result.path} ({result.bytes} bytes)")
+
+
+@db_app.command("restore")
+def db_restore(
+    path: Annotated[Path, typer.Argument(help="A file written by `ozmimic db backup`.")],
+    yes: Annotated[bool, typer.Option("--yes", help="Do not ask; replace the data.")] = False,
+) -> None:
+    """Replace the database's contents with a backup. Stop every server first."""
+    from ozmimic.ops.backup import BackupError, restore
+
+    settings = _settings()
+    if not yes and not typer.confirm(f"replace every row of {settings.database_url}?"):
+        raise typer.Exit(1)
+    try:
+        result = restore(settings.database_url, path)
+    except BackupError as error:
+        console.print(f"[red]restore failed:[/red] {error}")
+        raise typer.Exit(1) from error
+    console.print(f"restored {result.kind} backup {result.path}")
 
 
 @token_app.command("create")

@@ -44,6 +44,9 @@ class Settings(BaseSettings):
     retrain_horizon: int = Field(default=80, ge=1)
     static_dir: str | None = None
     event_buffer: int = Field(default=2000, ge=10)
+    # Logs of `ozmimic serve`: one JSON object per line (with the request id) or plain text.
+    log_format: Literal["json", "text"] = "json"
+    log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
 
     @model_validator(mode="after")
     def _refuse_placeholders_outside_development(self) -> Settings:

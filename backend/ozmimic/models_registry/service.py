@@ -24,6 +24,7 @@ from ozmimic.models_registry.schemas import (
     PolicySummary,
     TabularCpdInfo,
 )
+from ozmimic.ops.metrics import observe_retrain
 from ozmimic.runtime import Runtime
 
 RETRAIN_ADVISORY_LOCK = 0x6F7A6D69  # "ozmi": one retrain at a time across replicas
@@ -209,12 +210,17 @@ def run_retrain(
         data = labeled_dialogs(dialogs, turns)
     if not data:
         raise Conflict("no ended dialog with observed turns to learn from yet")
+    outcome = "error"
     try:
         result = retrain(
             data, loaded.model, RetrainConfig(horizon=horizon, learn_model=learn_model)
         )
+        outcome = "ok"
     except NotEnoughDataError as error:
+        outcome = "not_enough_data"
         raise Conflict(f"not enough labeled turns to train a policy: {error}") from error
+    finally:
+        observe_retrain(time.perf_counter() - started, outcome)
     return loaded.version_id, result, time.perf_counter() - started, len(data)
 
 
