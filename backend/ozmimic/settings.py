@@ -5,7 +5,7 @@ from __future__ import annotations
 from functools import lru_cache
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import AliasChoices, Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 # Values that mean "nobody chose a secret"; refused outside development.
@@ -41,7 +41,28 @@ class Settings(BaseSettings):
     max_wait_seconds: float = Field(default=30.0, gt=0)
     login_max_failures: int = Field(default=5, ge=1)
     login_window_seconds: float = Field(default=60.0, gt=0)
-    retrain_horizon: int = Field(default=80, ge=1)
+    # Lifelong learning (Algorithm 1): H, E, the time trigger, the gate, β_i.
+    # OZMIMIC_HORIZON_DIALOGS (H) is the documented name; OZMIMIC_RETRAIN_HORIZON still works.
+    retrain_horizon: int = Field(
+        default=80,
+        ge=1,
+        validation_alias=AliasChoices(
+            "OZMIMIC_HORIZON_DIALOGS", "OZMIMIC_RETRAIN_HORIZON", "retrain_horizon"
+        ),
+    )
+    retrain_every_dialogs: int = Field(default=20, ge=0)  # E; 0: no dialog trigger
+    retrain_interval_minutes: float = Field(default=0.0, ge=0)  # 0: no time trigger
+    retrain_check_seconds: float = Field(default=2.0, gt=0)  # how often E is checked
+    retrain_executor: Literal["process", "thread"] = "process"
+    # Held-out teacher data: dialogs whose id is a multiple of this (1: none held out).
+    retrain_holdout_every: int = Field(default=5, ge=1)
+    regression_tolerance: float = Field(default=0.02, ge=0, le=1)
+    beta_schedule: Literal["until_full", "exponential", "constant"] = "until_full"
+    beta_initial: float = Field(default=1.0, ge=0, le=1)
+    beta_decay: float = Field(default=0.5, ge=0, le=1)
+    # False: this process serves HTTP only (`serve --no-scheduler`; a worker retrains).
+    scheduler: bool = True
+    active_model_poll_seconds: float = Field(default=0.5, gt=0)
     static_dir: str | None = None
     event_buffer: int = Field(default=2000, ge=10)
     # Logs of `ozmimic serve`: one JSON object per line (with the request id) or plain text.
