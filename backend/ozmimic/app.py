@@ -30,6 +30,7 @@ from ozmimic.models_registry.router import router as models_router
 from ozmimic.models_registry.service import ensure_handcrafted_model
 from ozmimic.ops.middleware import ObservabilityMiddleware
 from ozmimic.ops.router import router as ops_router
+from ozmimic.review.router import router as review_router
 from ozmimic.runtime import Runtime
 from ozmimic.settings import Settings, get_settings
 
@@ -104,6 +105,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         dialogs_router,
         models_router,
         events_router,
+        review_router,
     ):
         app.include_router(router)
     _mount_console(app, static_root(settings))

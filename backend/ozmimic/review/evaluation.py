@@ -1,0 +1,263 @@
+"""Counterfactual suggestions and the lifetime dashboard's figures (Table 3, Fig. 4, Fig. 5).
+
+The numbers come from the learning package (`classification_metrics`, `build_dataset`,
+`policy_accuracy`) so the workbench and the retrain job measure a policy the same way.
+Every figure re-filters the recorded acts and observations with the θ of the version
+being judged: a version's policy is only meaningful on beliefs built with its own model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from sqlalchemy.orm import Session
+
+from ozmimic.db.base import aware
+from ozmimic.errors import Conflict, InvalidInput, NotFound
+from ozmimic.models import Dialog, ModelVersion, Turn
+from ozmimic.models_registry.cache import LoadedModel, build_loaded_model
+from ozmimic.models_registry.repository import ModelVersionRepository
+from ozmimic.models_registry.service import evidence_dict, labeled_dialogs
+from ozmimic.review.repository import DialogFilter, ReviewRepository
+from ozmimic.review.schemas import (
+    AccuracyHistory,
+    ActMetrics,
+    Counterfactual,
+    CounterfactualTurn,
+    InterventionHistory,
+    InterventionPoint,
+    ParameterHistory,
+    ParameterSeries,
+    SubsetAccuracy,
+    VersionMetrics,
+)
+from ozmimic.runtime import Runtime
+
+# Evaluations read at most this many dialogs (the newest), so a page never takes minutes.
+MAX_EVALUATION_DIALOGS = 2000
+
+
+def observed_prefix(turns: Sequence[Turn]) -> list[Turn]:
+    """Turns 1..k that have an act and an observation (what the filter can replay)."""
+    result = []
+    for turn in turns:
+        if turn.act is None or turn.observation is None:
+            break
+        result.append(turn)
+    return result
+
+
+class Evaluator:
+    """Figures for the dashboard and the replay's counterfactual column."""
+
+    def __init__(self, session: Session, runtime: Runtime) -> None:
+        self.session = session
+        self.runtime = runtime
+        self.repo = ReviewRepository(session)
+        self.versions = ModelVersionRepository(session)
+
+    def _version(self, version_id: int | None) -> LoadedModel:
+        if version_id is None:
+            return self.runtime.models.get(self.session)
+        if self.versions.get(version_id) is None:
+            raise NotFound(f"no model version {version_id}", field="version")
+        return self.runtime.models.version(self.session, version_id)
+
+    # ---- counterfactual -------------------------------------------------------------------
+    def counterfactual(
+        self, dialog_id: int, version_id: int | None, teacher: str | None
+    ) -> Counterfactual:
+        """What version `version_id`'s policy (or a scripted teacher) would have suggested
+        at each turn, on b_{t-1} re-filtered with that version's θ."""
+        from ozmimic.belief import Evidence, ImpossibleEvidenceError
+        from ozmimic.policy import get_teacher
+
+        dialog = self.repo.dialog(dialog_id)
+        if dialog is None:
+            raise NotFound(f"no dialog with id {dialog_id}", field="dialog_id")
+        loaded = self._version(version_id)
+        scripted = None
+        if teacher is not None:
+            try:
+                scripted = get_teacher(teacher, self.runtime.domain)
+            except ValueError as error:
+                raise InvalidInput(str(error), field="teacher") from error
+        elif loaded.policy is None:
+            raise Conflict(
+                f"model version {loaded.version_id} has no trained policy; choose another "
+                "version or a scripted teacher",
+                field="version",
+            )
+        turns = self.repo.turns(dialog.id)
+        observed = observed_prefix(turns)
+        evidence = [Evidence.from_dict(evidence_dict(t.observation)) for t in observed]
+        try:
+            posteriors = loaded.tracker.filter([str(t.act) for t in observed], evidence)
+        except ImpossibleEvidenceError as error:
+            raise Conflict(
+                f"the dialog's observations are impossible under version "
+                f"{loaded.version_id}: {error}",
+                field="version",
+            ) from error
+        result = []
+        for turn, before in zip(turns, posteriors, strict=False):
+            if scripted is not None:
+                action: str | None = scripted.decide(before, before.act)
+                confidence, ranking = None, []
+            else:
+                ranked = loaded.policy.rank(before.features, k=3)  # type: ignore[union-attr]
+                action, confidence = ranked[0]
+                ranking = [{"action": a, "p": p} for a, p in ranked]
+            recorded = turn.suggestion.get("action") if turn.suggestion else None
+            result.append(
+                CounterfactualTurn(
+                    turn=turn.turn,
+                    recorded_act=turn.act,
+                    recorded_suggestion=recorded,
+                    action=action,
+                    confidence=confidence,
+                    ranking=ranking,
+                    belief=before.marginals,
+                )
+            )
+        source = f"teacher:{teacher}" if teacher is not None else f"model:{loaded.version_id}"
+        return Counterfactual(
+            dialog_id=dialog.id, source=source, model_version_id=loaded.version_id, turns=result
+        )
+
+    # ---- Table 3 -----------------------------------------------------------------------------
+    def _labeled(self, f: DialogFilter, limit: int) -> tuple[list[Dialog], list[Any]]:
+        ids = self.repo.dialog_ids(f, limit)
+        dialogs = self.repo.dialogs(ids)
+        return dialogs, labeled_dialogs(dialogs, self.repo.turns_of(ids))
+
+    def version_metrics(
+        self, version_id: int, f: DialogFilter, limit: int = MAX_EVALUATION_DIALOGS
+    ) -> VersionMetrics:
+        from ozmimic.learning.dataset import build_dataset
+        from ozmimic.learning.retrain import classification_metrics
+
+        row = self.versions.get(version_id)
+        if row is None:
+            raise NotFound(f"no model version {version_id}", field="version_id")
+        loaded = self._version(version_id)
+        if loaded.policy is None:
+            raise Conflict(f"model version {version_id} has no trained policy", field="version_id")
+        _dialogs, data = self._labeled(f, limit)
+        dataset = build_dataset(loaded.tracker, data)
+        if len(dataset) == 0:
+            raise Conflict("the chosen dialogs have no labeled turn to evaluate on")
+        predicted = loaded.policy.predict(dataset.X)
+        present = {str(v) for v in dataset.y} | {str(v) for v in predicted}
+        labels = [a for a in self.runtime.domain.system_act_names if a in present]
+        labels += sorted(present - set(labels))
+        metrics = classification_metrics(dataset.y, predicted, labels)
+        return VersionMetrics(
+            model_version_id=version_id,
+            n_dialogs=len(data),
+            n_turns=len(dataset),
+            labels=labels,
+            per_act={a: ActMetrics(**m) for a, m in metrics["per_act"].items()},
+            confusion_matrix=metrics["confusion_matrix"],
+            accuracy=metrics["accuracy"],
+            macro_f1=metrics["macro_f1"],
+            stored=row.metrics or {},
+        )
+
+    # ---- Fig. 4 --------------------------------------------------------------------------------
+    def parameter_history(self, variables: Sequence[str] | None) -> ParameterHistory:
+        from ozmimic.belief import DialogModel
+
+        rows = [v for v in self.versions.list() if v.domain == self.runtime.domain.name]
+        series: dict[str, ParameterSeries] = {}
+        for position, row in enumerate(rows):
+            model = DialogModel.from_dict(row.theta, self.runtime.domain)
+            for name, variable, value in _learnable_entries(model, variables):
+                entry = series.setdefault(
+                    name,
+                    ParameterSeries(name=name, variable=variable, values=[None] * len(rows)),
+                )
+                entry.values[position] = value
+        return ParameterHistory(
+            versions=[r.id for r in rows],
+            created_at=[aware(r.created_at) for r in rows],
+            series=list(series.values()),
+        )
+
+    # ---- Fig. 5 --------------------------------------------------------------------------------
+    def accuracy_history(
+        self, subsets: Sequence[str], version_ids: Sequence[int] | None
+    ) -> AccuracyHistory:
+        from ozmimic.learning.retrain import policy_accuracy
+
+        rows = self._policy_versions(version_ids)
+        loaded = [build_loaded_model(r, self.runtime.domain) for r in rows]
+        result = []
+        for subset in subsets:
+            _, data = self._labeled(DialogFilter(tag=subset), MAX_EVALUATION_DIALOGS)
+            accuracies: list[float | None] = []
+            for model in loaded:
+                value = (
+                    policy_accuracy(model.policy, model.tracker, data)
+                    if data and model.policy is not None
+                    else None
+                )
+                accuracies.append(None if value is None or value != value else float(value))
+            result.append(SubsetAccuracy(subset=subset, n_dialogs=len(data), accuracy=accuracies))
+        return AccuracyHistory(versions=[r.id for r in rows], subsets=result)
+
+    def _policy_versions(self, version_ids: Sequence[int] | None) -> list[ModelVersion]:
+        rows = [v for v in self.versions.list() if v.policy is not None]
+        if version_ids:
+            wanted = set(version_ids)
+            rows = [v for v in rows if v.id in wanted]
+        return rows
+
+    # ---- interventions -----------------------------------------------------------------------
+    def interventions(self, bucket: int, last: int) -> InterventionHistory:
+        counts = self.repo.intervention_counts(last)
+        points = []
+        for start in range(0, len(counts), bucket):
+            block = counts[start : start + bucket]
+            suggested = sum(c[2] for c in block)
+            overrides = sum(c[3] for c in block)
+            points.append(
+                InterventionPoint(
+                    first_dialog_id=block[0][0],
+                    last_dialog_id=block[-1][0],
+                    started_at=aware(block[0][1]),
+                    suggested_turns=suggested,
+                    overrides=overrides,
+                    rate=overrides / suggested if suggested else None,
+                )
+            )
+        return InterventionHistory(bucket=bucket, points=points)
+
+
+def _learnable_entries(model: Any, variables: Sequence[str] | None) -> list[tuple[str, str, float]]:
+    """Every learnable CPD entry as (readable name, variable, probability)."""
+    entries = []
+    for cpd in model.tabular_cpds():
+        variable = cpd["variable"]
+        if not cpd["learnable"] or (variables and variable not in variables):
+            continue
+        parents: list[str] = cpd["parents"]
+        names = cpd["state_names"]
+        columns = _parent_configurations(parents, names)
+        for i, state in enumerate(names[variable]):
+            for j, config in enumerate(columns):
+                given = ", ".join(f"{p}={s}" for p, s in config)
+                label = f"P({variable}={state} | {given})" if given else f"P({variable}={state})"
+                entries.append((label, variable, float(cpd["values"][i][j])))
+    return entries
+
+
+def _parent_configurations(
+    parents: Sequence[str], names: dict[str, list[str]]
+) -> list[list[tuple[str, str]]]:
+    """Parent value combinations in pgmpy column order (the last parent varies fastest)."""
+    configurations: list[list[tuple[str, str]]] = [[]]
+    for parent in parents:
+        configurations = [[*c, (parent, s)] for c in configurations for s in names[parent]]
+    return configurations
