@@ -77,9 +77,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.settings = settings
         app.state.sessionmaker = runtime.sessionmaker
         app.state.login_limiter = runtime.login_limiter
+        from ozmimic.background import BackgroundServices
+
+        # Event relay (PostgreSQL), active-model watcher, retrain scheduler: all in threads
+        # or a child process, never on this event loop.
+        app.state.background = BackgroundServices(runtime, scheduler=settings.scheduler).start()
         try:
             yield
         finally:
+            app.state.background.stop()
             runtime.engine.dispose()
 
     app = FastAPI(

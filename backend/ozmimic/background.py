@@ -1,0 +1,73 @@
+"""What a serve process runs beside HTTP, and what `ozmimic worker` runs instead of it.
+
+- PostgreSQL only: the LISTEN/NOTIFY relay, so SSE clients of every replica get all events;
+- the active-model watcher (switch to a new version within a second, announce it);
+- unless disabled (`serve --no-scheduler`): the retrain scheduler.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+from ozmimic.events.relay import PostgresEventRelay
+from ozmimic.models_registry.watcher import ActiveModelWatcher
+from ozmimic.retraining import RetrainExecutor, RetrainRunner, RetrainScheduler
+from ozmimic.runtime import Runtime
+
+log = logging.getLogger("ozmimic")
+
+
+def build_executor(runtime: Runtime) -> RetrainExecutor:
+    runner = RetrainRunner(runtime.settings, runtime.engine, runtime.domain)
+    return RetrainExecutor(runtime.settings, runner)
+
+
+class BackgroundServices:
+    """Started in the app's lifespan (or by the worker), stopped in reverse order."""
+
+    def __init__(self, runtime: Runtime, *, scheduler: bool, relay: bool = True) -> None:
+        self.runtime = runtime
+        self.relay: PostgresEventRelay | None = None
+        self.watcher: ActiveModelWatcher | None = None
+        self.scheduler: RetrainScheduler | None = None
+        # Also serves API/CLI-requested retrains; its retrain process starts on first use.
+        self.executor = build_executor(runtime)
+        self._want_scheduler = scheduler
+        self._want_relay = relay
+
+    def start(self) -> BackgroundServices:
+        runtime, settings = self.runtime, self.runtime.settings
+        if self._want_relay and runtime.engine.dialect.name == "postgresql":
+            self.relay = PostgresEventRelay(settings.database_url, runtime.bus)
+            self.relay.start()
+        self.watcher = ActiveModelWatcher(
+            runtime.read_sessionmaker,
+            runtime.models,
+            runtime.bus,
+            settings.active_model_poll_seconds,
+        )
+        self.watcher.start()
+        if self._want_scheduler:
+            self.scheduler = RetrainScheduler(settings, runtime.read_sessionmaker, self.executor)
+            self.scheduler.start()
+        return self
+
+    def stop(self) -> None:
+        if self.scheduler is not None:
+            self.scheduler.shutdown()
+        self.executor.shutdown()
+        if self.watcher is not None:
+            self.watcher.stop()
+        if self.relay is not None:
+            self.relay.stop()
+
+
+def run_worker(runtime: Runtime, stop: threading.Event) -> None:
+    """The retrain scheduler alone (no HTTP) until ``stop`` is set."""
+    services = BackgroundServices(runtime, scheduler=True, relay=False).start()
+    log.info("ozmimic worker running (retrain scheduler only)")
+    try:
+        stop.wait()
+    finally:
+        services.stop()

@@ -1,0 +1,292 @@
+"""One retrain of the lifelong loop, from reading the window to storing the version.
+
+    lock → read the last H ended dialogs → θ by EM (from θ_0) → policy on the training
+    dialogs → held-out gate against the active version → one short write transaction.
+
+Nothing is written before the last step, and that step is a single transaction: a retrain
+that raises or is killed leaves the active version serving and no half-written version.
+Stored turns are only read, so dialogs still open are untouched.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from sqlalchemy import Engine
+from sqlalchemy.orm import Session, sessionmaker
+
+from ozmimic.auth.repository import AuditRepository
+from ozmimic.domain import Domain
+from ozmimic.models import ModelVersion
+from ozmimic.models_registry.repository import ModelVersionRepository
+from ozmimic.retraining.gate import GateDecision, decide
+from ozmimic.retraining.lock import RetrainLock
+from ozmimic.retraining.repository import RetrainRepository
+from ozmimic.retraining.window import Window, build_window
+from ozmimic.settings import Settings
+
+log = logging.getLogger("ozmimic.retraining")
+
+Status = Literal["activated", "stored", "skipped", "failed"]
+
+
+@dataclass(frozen=True)
+class RetrainJob:
+    """What to retrain and why. ``min_new_dialogs`` is re-checked under the lock, so of
+    several schedulers that saw the same E new dialogs only the first one retrains."""
+
+    trigger: str
+    actor: str = "scheduler"
+    horizon: int | None = None
+    learn_model: bool = True
+    activate: bool = True
+    min_new_dialogs: int = 0
+
+
+@dataclass(frozen=True)
+class RetrainOutcome:
+    """What a retrain did; ``version_id`` is set when a version was stored."""
+
+    status: Status
+    reason: str
+    version_id: int | None = None
+    seconds: float = 0.0
+    n_dialogs: int = 0
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+
+def beta_for(settings: Settings, iteration: int, window_dialogs: int, horizon: int) -> float:
+    """β_{i+1} for the dagger dialogs served by the version of retrain i (Algorithm 1)."""
+    from ozmimic.learning.lifelong import BetaSchedule
+
+    schedule = BetaSchedule(settings.beta_schedule, settings.beta_initial, settings.beta_decay)
+    return float(schedule.value(iteration + 1, window_dialogs, horizon))
+
+
+def json_safe(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if hasattr(value, "item"):
+        return value.item()
+    if isinstance(value, float) and value != value:  # NaN is not JSON
+        return None
+    return value
+
+
+@dataclass
+class _Read:
+    active_id: int
+    active_theta: dict[str, Any]
+    active_policy: dict[str, Any] | None
+    base_id: int
+    base_theta: dict[str, Any]
+    window: Window
+    ended_total: int
+    iteration: int
+
+
+class RetrainRunner:
+    """Runs retrain jobs against one database (in this process or a retrain process)."""
+
+    def __init__(self, settings: Settings, engine: Engine, domain: Domain) -> None:
+        from ozmimic.db.engine import make_sessionmaker
+
+        self.settings = settings
+        self.engine = engine
+        self.domain = domain
+        self.sessionmaker: sessionmaker[Session] = make_sessionmaker(engine)
+        self.read_sessionmaker: sessionmaker[Session] = make_sessionmaker(engine, readonly=True)
+
+    def run(self, job: RetrainJob) -> RetrainOutcome:
+        started = time.perf_counter()
+        lock = RetrainLock(self.engine)
+        if not lock.acquire():
+            return RetrainOutcome("skipped", "another retrain is running")
+        try:
+            return self._run_locked(job, started)
+        finally:
+            lock.release()
+
+    def _run_locked(self, job: RetrainJob, started: float) -> RetrainOutcome:
+        from ozmimic.belief import DialogModel
+        from ozmimic.learning.retrain import NotEnoughDataError, RetrainConfig, learn_model, retrain
+        from ozmimic.policy import ImitationPolicy
+
+        horizon = job.horizon or self.settings.retrain_horizon
+        data = self._read(horizon)
+        if job.min_new_dialogs:
+            with self.read_sessionmaker() as session:
+                watermark = RetrainRepository(session).last_watermark()
+            if data.ended_total - watermark < job.min_new_dialogs:
+                return RetrainOutcome(
+                    "skipped",
+                    f"only {data.ended_total - watermark} new ended dialogs since the last "
+                    f"retrain (E = {job.min_new_dialogs})",
+                )
+        read_done = time.perf_counter()
+        window = data.window
+        if not len(window):
+            return RetrainOutcome("failed", "no ended dialog with observed turns to learn from")
+        train, held_out = window.split(self.settings.retrain_holdout_every)
+        if train.labeled_turns() == 0:
+            return RetrainOutcome(
+                "failed",
+                f"not enough labeled turns to train a policy: none in the {len(train)} "
+                "training dialogs of the window",
+                n_dialogs=len(window),
+            )
+        base = DialogModel.from_dict(data.base_theta, self.domain)
+        active_model = DialogModel.from_dict(data.active_theta, self.domain)
+        config = RetrainConfig(learn_model=False)
+        em_metrics: dict[str, Any] = {}
+        model = active_model  # the static variant keeps the active θ
+        if job.learn_model:
+            # EM uses no labels, so the held-out dialogs may inform θ; only the classifier
+            # must not see them.
+            model, em_metrics = learn_model(window.dialogs, base, RetrainConfig())
+        em_done = time.perf_counter()
+        try:
+            result = retrain(train.dialogs, model, config)
+        except NotEnoughDataError as error:
+            return RetrainOutcome(
+                "failed",
+                f"not enough labeled turns to train a policy: {error}",
+                n_dialogs=len(window),
+            )
+        fit_done = time.perf_counter()
+        active_policy = (
+            ImitationPolicy.from_dict(data.active_policy) if data.active_policy else None
+        )
+        gate = decide(
+            result,
+            active_policy,
+            active_model,
+            data.active_id,
+            held_out.dialogs,
+            held_out.labeled_turns(),
+            self.settings.regression_tolerance,
+        )
+        evaluate_done = time.perf_counter()
+        timings = {
+            "read_seconds": read_done - started,
+            "em_seconds": em_done - read_done,
+            "features_seconds": result.metrics["timings"]["features_seconds"],
+            "fit_seconds": result.metrics["timings"]["fit_seconds"],
+            "policy_seconds": fit_done - em_done,
+            "evaluate_seconds": evaluate_done - fit_done,
+        }
+        metrics = {
+            **{k: v for k, v in result.metrics.items() if k != "timings"},
+            **em_metrics,
+            "n_dialogs": len(window),
+            "n_train_dialogs": len(train),
+            "n_held_out_dialogs": len(held_out),
+            "held_out_accuracy": gate.candidate_accuracy,
+            "active_held_out_accuracy": gate.active_accuracy,
+        }
+        return self._store(job, data, result.model, result.policy, metrics, timings, gate, started)
+
+    def _read(self, horizon: int) -> _Read:
+        with self.read_sessionmaker() as session:
+            versions = ModelVersionRepository(session)
+            active_id = versions.active_id()
+            if active_id is None:
+                raise RuntimeError("no active model version (the database is not seeded)")
+            active = versions.get(active_id)
+            assert active is not None
+            repository = RetrainRepository(session)
+            base = repository.base_version() or active
+            dialogs = repository.window(horizon)
+            turns = repository.observed_turns([d.id for d in dialogs])
+            return _Read(
+                active_id=active_id,
+                active_theta=active.theta,
+                active_policy=active.policy,
+                base_id=base.id,
+                base_theta=base.theta,
+                window=build_window(dialogs, turns),
+                ended_total=repository.ended_total(),
+                iteration=repository.retrain_count() + 1,
+            )
+
+    def _store(
+        self,
+        job: RetrainJob,
+        data: _Read,
+        model: Any,
+        policy: Any,
+        metrics: dict[str, Any],
+        timings: dict[str, float],
+        gate: GateDecision,
+        started: float,
+    ) -> RetrainOutcome:
+        horizon = job.horizon or self.settings.retrain_horizon
+        write_started = time.perf_counter()
+        with self.sessionmaker.begin() as session:
+            versions = ModelVersionRepository(session)
+            audit = AuditRepository(session)
+            current = versions.active_id()
+            gate_record = gate.to_dict()
+            activate = job.activate and gate.accepted
+            if activate and current != data.active_id:
+                # Someone activated (or rolled back to) another version meanwhile: their
+                # choice stands; this candidate was compared with a version no longer active.
+                activate = False
+                gate_record["reason"] += (
+                    f"; not activated: version {current} was activated during the retrain"
+                )
+            elif gate.accepted and not job.activate:
+                gate_record["reason"] += "; not activated: stored only, as requested"
+            version = versions.add(
+                ModelVersion(
+                    domain=self.domain.name,
+                    source="retrain",
+                    parent_id=data.active_id,
+                    theta=model.to_dict(),
+                    policy=policy.to_dict(),
+                    metrics=json_safe(metrics),
+                    n_dialogs=len(data.window),
+                    note=None if activate else str(gate_record["reason"])[:512],
+                    created_by=job.actor,
+                    trigger=job.trigger,
+                    data_window=list(data.window.dialog_ids),
+                    timings=None,
+                    gate=json_safe(gate_record),
+                    iteration=data.iteration,
+                    dagger_beta=beta_for(self.settings, data.iteration, len(data.window), horizon),
+                    ended_total=data.ended_total,
+                )
+            )
+            audit.record(
+                job.actor,
+                "model.retrain",
+                f"model:{version.id}",
+                trigger=job.trigger,
+                base=data.base_id,
+                gate=gate_record["decision"],
+            )
+            if activate:
+                versions.set_active(version.id, job.actor)
+                audit.record(job.actor, "model.activate", f"model:{version.id}", previous=current)
+            timings["write_seconds"] = time.perf_counter() - write_started
+            timings["total_seconds"] = time.perf_counter() - started
+            version.timings = timings
+            session.flush()
+            version_id = version.id
+        status: Status = "activated" if activate else "stored"
+        log.info(
+            "retrain %s: version %s %s (%s)", job.trigger, version_id, status, gate_record["reason"]
+        )
+        return RetrainOutcome(
+            status,
+            str(gate_record["reason"]),
+            version_id=version_id,
+            seconds=timings["total_seconds"],
+            n_dialogs=len(data.window),
+            metrics=json_safe(metrics),
+        )
