@@ -105,6 +105,15 @@ class _Batch:
                     positions[a].append(t * self.n + rows)
             self.slices.append(groups)
         self.positions = [np.concatenate(p) if p else np.zeros(0, dtype=np.intp) for p in positions]
+        # forward[t]: row i of turn t's order is row forward[t][i] of turn t-1's order;
+        # backward[t] is the inverse map (turn t-1's rows in turn t's order)
+        self.forward: list[np.ndarray] = [np.arange(self.n)]
+        self.backward: list[np.ndarray] = [np.arange(self.n)]
+        for t in range(1, self.t):
+            inverse_previous = np.argsort(self.order[t - 1])
+            inverse_current = np.argsort(self.order[t])
+            self.forward.append(inverse_previous[self.order[t]])
+            self.backward.append(inverse_current[self.order[t - 1]])
 
 
 class _Structure:
@@ -278,52 +287,68 @@ def log_likelihood(model: DialogModel, dialogs: Sequence[DialogLike]) -> float:
 def expected_counts(
     structure: _Structure, transition: np.ndarray, batch: _Batch, counts: bool = True
 ) -> tuple[float, dict[str, np.ndarray]]:
-    """E-step: the data log-likelihood and the expected family counts of the learnable CPDs."""
-    carried, n_s, carry = structure.carried, structure.n_carried, structure.carry
-    n, k = batch.n, len(carried)
+    """E-step: the data log-likelihood and the expected family counts of the learnable CPDs.
 
-    # forward: α_t over S (dialog order), scaling factors c_t (sorted order)
-    alpha = np.empty((batch.t + 1, n, n_s))
-    alpha[0] = structure.initial
-    sorted_alpha = np.empty((batch.t, n, n_s))
+    The recursions run on X directly: with C the 0/1 map X → S, the prediction from a
+    filtered x̂_{t-1} is x̂_{t-1} (C T_a) and the backward message b_{t-1} is
+    L_{t-1} ⊙ (b_t (C T_a)ᵀ) / c_{t-1}; one matrix per act and turn direction.
+    """
+    carry = structure.carry
+    n, k = batch.n, len(structure.carried)
+    lifted = np.matmul(carry, transition)  # (A, K, K): C T_a
+    lifted_back = np.ascontiguousarray(np.transpose(lifted, (0, 2, 1)))
+    first = structure.initial @ transition  # (A, K): prediction of turn 1
+
+    # forward: x̂_t (rows in turn t's act order), scaling factors c_t
+    filtered = np.empty((batch.t, n, k))
     scale = np.ones((batch.t, n))
-    joint = np.empty((n, k))
-    for t in range(batch.t):
-        order, pad = batch.order[t], batch.padding[t]
-        sorted_alpha[t] = alpha[t, order]
-        for a, lo, hi in batch.slices[t]:
-            np.matmul(sorted_alpha[t, lo:hi], transition[a], out=joint[lo:hi])
-        live = joint[pad:]
-        live *= batch.sorted_likelihood[t, pad:]
-        c = live.sum(axis=1)
-        if np.any(c <= 0.0):
-            bad = int(order[pad + int(np.flatnonzero(c <= 0.0)[0])])
-            raise ImpossibleEvidenceError(
-                f"dialog {bad}, turn {t + 1}: the evidence has zero probability under the model"
-            )
-        scale[t, pad:] = c
-        live /= c[:, None]
-        alpha[t + 1] = alpha[t]  # padded turns keep their α
-        alpha[t + 1, order[pad:]] = live @ carry
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for t in range(batch.t):
+            joint, pad = filtered[t], batch.padding[t]
+            if t == 0:
+                for a, lo, hi in batch.slices[t]:
+                    joint[lo:hi] = first[a]
+            else:
+                previous = filtered[t - 1][batch.forward[t]]
+                for a, lo, hi in batch.slices[t]:
+                    np.matmul(previous[lo:hi], lifted[a], out=joint[lo:hi])
+            live = joint[pad:]
+            live *= batch.sorted_likelihood[t, pad:]
+            c = live.sum(axis=1)
+            scale[t, pad:] = c
+            live /= c[:, None]
+    if not np.all(scale > 0.0):
+        t, row = (int(i[0]) for i in np.nonzero(~(scale > 0.0)))
+        raise ImpossibleEvidenceError(
+            f"dialog {int(batch.order[t][row])}, turn {t + 1}: the evidence has zero "
+            "probability under the model"
+        )
     total = float(np.log(scale).sum())
     if not counts:
         return total, {}
 
-    # backward: β_t over S; b_t(x) = L_t(x) β_t(s(x)) / c_t (sorted order)
-    backward = np.ascontiguousarray(np.transpose(transition, (0, 2, 1)))
-    messages = np.zeros((batch.t, n, k))
-    beta = np.ones((n, n_s))
-    previous = np.empty((n, n_s))
-    for t in reversed(range(batch.t)):
-        order, pad = batch.order[t], batch.padding[t]
-        b = messages[t]
-        b[pad:] = batch.sorted_likelihood[t, pad:] * beta[order[pad:]][:, carried]
-        b[pad:] /= scale[t, pad:, None]
+    # backward: b_t(x) = L_t(x) β_t(s(x)) / c_t (rows in turn t's act order)
+    messages = np.empty((batch.t, n, k))
+    if batch.t:
+        messages[-1] = batch.sorted_likelihood[-1] / scale[-1][:, None]
+    propagated = np.empty((n, k))
+    for t in range(batch.t - 1, 0, -1):
+        pad = batch.padding[t]
+        propagated[:pad] = 1.0  # a dialog that ended at t-1: β = 1
         for a, lo, hi in batch.slices[t]:
-            np.matmul(b[lo:hi], backward[a], out=previous[lo:hi])
-        beta[order[pad:]] = previous[pad:]
+            np.matmul(messages[t, lo:hi], lifted_back[a], out=propagated[lo:hi])
+        np.multiply(
+            batch.sorted_likelihood[t - 1], propagated[batch.backward[t]], out=messages[t - 1]
+        )
+        messages[t - 1] /= scale[t - 1][:, None]
 
-    alpha_flat = sorted_alpha.reshape(-1, n_s)
+    # α_{t-1} over S for every turn, in that turn's order
+    priors = np.empty((batch.t, n, structure.n_carried))
+    if batch.t:
+        priors[0] = structure.initial
+    for t in range(1, batch.t):
+        np.matmul(filtered[t - 1][batch.forward[t]], carry, out=priors[t])
+    alpha_flat = priors.reshape(-1, structure.n_carried)
     message_flat = messages.reshape(-1, k)
     pair = np.zeros_like(transition)  # Σ_t ξ_t(s, x) per act
     for a, positions in enumerate(batch.positions):
