@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
-from starlette.concurrency import run_in_threadpool
+from fastapi import APIRouter, Request, status
 
 from ozmimic.auth.deps import People
+from ozmimic.db.session import SessionDep
 from ozmimic.demo.schemas import DemoVisitorCreate, DemoVisitorOut
-from ozmimic.demo.service import DemoVisitors
+from ozmimic.demo.service import DemoRobot, DemoVisitors
 from ozmimic.errors import NotFound
 from ozmimic.runtime import RuntimeDep
 
@@ -23,39 +23,55 @@ def _visitors(request: Request, runtime: RuntimeDep) -> DemoVisitors:
     return visitors
 
 
+def _found(demo: DemoRobot | None, demo_id: str) -> DemoRobot:
+    if demo is None:
+        raise NotFound(f"no demo visitor {demo_id!r} in this server process", field="demo_id")
+    return demo
+
+
 @router.post(
-    "/visitors", operation_id="startDemoVisitor", response_model=DemoVisitorOut, status_code=201
+    "/visitors",
+    operation_id="startDemoVisitor",
+    response_model=DemoVisitorOut,
+    status_code=status.HTTP_202_ACCEPTED,
 )
-async def start_demo_visitor(
-    body: DemoVisitorCreate, request: Request, principal: People, runtime: RuntimeDep
+def start_demo_visitor(
+    body: DemoVisitorCreate,
+    request: Request,
+    principal: People,
+    session: SessionDep,
+    runtime: RuntimeDep,
 ) -> DemoVisitorOut:
-    """Start a simulated robot + visitor; returns once its dialog is open (wizard, researcher).
+    """Start a simulated robot + visitor (wizard, researcher).
 
     The robot talks to this server's own REST API with a robot token made for it (revoked
-    when the demo ends), so the console sees exactly what a real robot would cause.
+    when the demo ends), so the console sees exactly what a real robot causes. Its dialog
+    opens right after this answer: poll `GET /api/v1/demo/visitors/{id}` for `dialog_id`.
     """
-    visitors = _visitors(request, runtime)
     base_url = str(request.base_url).rstrip("/")
-    demo = await run_in_threadpool(visitors.start, base_url, body, principal.label)
+    demo = _visitors(request, runtime).start(session, base_url, body, principal.label)
     return demo.out()
 
 
 @router.get("/visitors", operation_id="listDemoVisitors", response_model=list[DemoVisitorOut])
-def list_demo_visitors(
-    request: Request, _: People, runtime: RuntimeDep
-) -> list[DemoVisitorOut]:
+def list_demo_visitors(request: Request, _: People, runtime: RuntimeDep) -> list[DemoVisitorOut]:
     """The demo robots this server process started (wizard, researcher)."""
     return [d.out() for d in _visitors(request, runtime).list()]
 
 
+@router.get("/visitors/{demo_id}", operation_id="getDemoVisitor", response_model=DemoVisitorOut)
+def get_demo_visitor(
+    demo_id: str, request: Request, _: People, runtime: RuntimeDep
+) -> DemoVisitorOut:
+    """One demo robot: its dialog, status and turns so far (wizard, researcher)."""
+    return _found(_visitors(request, runtime).get(demo_id), demo_id).out()
+
+
 @router.delete(
-    "/visitors/{dialog_id}", operation_id="stopDemoVisitor", response_model=DemoVisitorOut
+    "/visitors/{demo_id}", operation_id="stopDemoVisitor", response_model=DemoVisitorOut
 )
 def stop_demo_visitor(
-    dialog_id: int, request: Request, _: People, runtime: RuntimeDep
+    demo_id: str, request: Request, _: People, runtime: RuntimeDep
 ) -> DemoVisitorOut:
     """Stop a demo robot; its dialog stays as it is (wizard, researcher)."""
-    demo = _visitors(request, runtime).stop(dialog_id)
-    if demo is None:
-        raise NotFound(f"no demo visitor on dialog {dialog_id}", field="dialog_id")
-    return demo.out()
+    return _found(_visitors(request, runtime).stop(demo_id), demo_id).out()

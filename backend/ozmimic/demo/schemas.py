@@ -22,10 +22,11 @@ class DemoVisitorCreate(BaseModel):
 
 
 class DemoVisitorOut(BaseModel):
-    dialog_id: int
+    id: str = Field(description="The demo's id (poll GET /api/v1/demo/visitors/{id})")
+    dialog_id: int | None = Field(description="Set once the robot has opened its dialog")
     robot: str
     user_type: UserType
     mode: Mode
-    status: Literal["running", "finished", "failed", "stopped"]
+    status: Literal["starting", "running", "finished", "failed", "stopped"]
     turns: int = Field(description="Observations posted so far")
     error: str | None = None

@@ -5,7 +5,7 @@ from __future__ import annotations
 import secrets
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,21 +16,19 @@ from sqlalchemy.orm import Session, sessionmaker
 from ozmimic.auth import service as auth_service
 from ozmimic.belief import Evidence
 from ozmimic.demo.schemas import DemoVisitorCreate, DemoVisitorOut
-from ozmimic.errors import ServiceError
 from ozmimic.sim.recognizer import Recognizer
 from ozmimic.sim.users import make_user
 
-# Long-poll window of one next-action request; the thread re-polls until it is told to stop.
-POLL_SECONDS = 20
+# How the robot waits for its next act. A plain poll (wait=0) every POLL_INTERVAL seconds,
+# not a long-poll: on SQLite a long-poll request keeps its authentication transaction (and
+# so the write lock) open while it waits, which would stall the wizard's clicks.
+POLL_SECONDS = 0
+POLL_INTERVAL_SECONDS = 0.1
 # A demo nobody attends to must not live for ever (and keep its robot token valid).
 MAX_IDLE_SECONDS = 15 * 60
 MAX_TURNS = 100
-START_TIMEOUT_SECONDS = 15.0
-
-
-class DemoStartFailed(ServiceError):
-    status_code = 503
-    code = "demo_start_failed"
+# The token is committed with the request that started the demo; until then it is unknown.
+UNAUTHORISED_RETRY_SECONDS = 10.0
 
 
 def observation_body(turn: int, evidence: Evidence) -> dict[str, Any]:
@@ -52,27 +50,27 @@ def observation_body(turn: int, evidence: Evidence) -> dict[str, Any]:
 class DemoRobot:
     """One simulated robot with one simulated visitor, driving one dialog to its end."""
 
+    id: str
     base_url: str
     token: str
     robot: str
     request: DemoVisitorCreate
-    http_timeout: float = POLL_SECONDS + 15
+    http_timeout: float = POLL_SECONDS + 30
     dialog_id: int | None = None
     status: str = "starting"
     turns: int = 0
     error: str | None = None
-    ready: threading.Event = field(default_factory=threading.Event)
     stop_event: threading.Event = field(default_factory=threading.Event)
-    on_exit: list[Any] = field(default_factory=list)
+    on_exit: list[Callable[[DemoRobot], None]] = field(default_factory=list)
 
     def out(self) -> DemoVisitorOut:
-        status = self.status if self.status != "starting" else "running"
         return DemoVisitorOut(
-            dialog_id=self.dialog_id or 0,
+            id=self.id,
+            dialog_id=self.dialog_id,
             robot=self.robot,
             user_type=self.request.user_type,
             mode=self.request.mode,
-            status=status,
+            status=self.status,
             turns=self.turns,
             error=self.error,
         )
@@ -94,7 +92,6 @@ class DemoRobot:
         except Exception as error:  # the thread's last word must reach the console
             self.status, self.error = "failed", f"{type(error).__name__}: {error}"
         finally:
-            self.ready.set()
             for callback in self.on_exit:
                 callback(self)
 
@@ -106,15 +103,22 @@ class DemoRobot:
         }
         if self.request.beta is not None:
             body["beta"] = self.request.beta
-        response = http.post(
-            "/api/v1/dialogs", json=body, headers={"Idempotency-Key": f"{self.robot}-open"}
-        )
+        deadline = time.monotonic() + UNAUTHORISED_RETRY_SECONDS
+        while True:
+            response = http.post(
+                "/api/v1/dialogs", json=body, headers={"Idempotency-Key": f"{self.robot}-open"}
+            )
+            if response.status_code != 401 or time.monotonic() > deadline:
+                break
+            if self.stop_event.wait(0.05):
+                return
         response.raise_for_status()
         self.dialog_id = int(response.json()["id"])
         self.status = "running"
-        self.ready.set()
 
     def _drive(self, http: httpx.Client) -> None:
+        if self.dialog_id is None:
+            return
         seed = self.request.seed if self.request.seed is not None else secrets.randbits(31)
         rng = np.random.default_rng(seed)
         visitor = make_user(self.request.user_type, rng)
@@ -127,6 +131,7 @@ class DemoRobot:
                 if time.monotonic() - idle_since > MAX_IDLE_SECONDS or self.turns >= MAX_TURNS:
                     http.post(f"{path}/end", json={"reason": "demo_idle"})
                     break
+                self.stop_event.wait(POLL_INTERVAL_SECONDS)
                 continue
             if response.status_code in (404, 409, 410):
                 break  # ended elsewhere (the wizard, an admin)
@@ -155,39 +160,48 @@ class DemoVisitors:
 
     def __init__(self, sessions: sessionmaker[Session]) -> None:
         self._sessions = sessions
-        self._robots: dict[int, DemoRobot] = {}
+        self._robots: dict[str, DemoRobot] = {}
         self._lock = threading.Lock()
 
-    def start(self, base_url: str, request: DemoVisitorCreate, actor: str) -> DemoRobot:
-        robot = f"demo-{request.user_type}-{secrets.token_hex(3)}"
-        with self._sessions.begin() as session:
-            record, token = auth_service.create_token(
-                session, f"demo visitor {robot}", "robot", robot, actor=actor
-            )
-            token_id = record.id
-        demo = DemoRobot(base_url=base_url, token=token, robot=robot, request=request)
-        demo.on_exit.append(lambda d: self._finished(d, token_id, actor))
-        demo.start()
-        if not demo.ready.wait(START_TIMEOUT_SECONDS) or demo.dialog_id is None:
-            demo.stop_event.set()
-            raise DemoStartFailed(f"the demo robot could not open a dialog: {demo.error}")
+    def start(
+        self, session: Session, base_url: str, request: DemoVisitorCreate, actor: str
+    ) -> DemoRobot:
+        """Make the robot's token in the caller's transaction and start the robot's thread.
+
+        The thread's first request waits for that transaction to commit (on SQLite the
+        request holds the write lock), so nothing here may wait for the thread.
+        """
+        demo_id = secrets.token_hex(4)
+        robot = f"demo-{request.user_type}-{demo_id}"
+        record, token = auth_service.create_token(
+            session, f"demo visitor {robot}", "robot", robot, actor=actor
+        )
+        session.flush()
+        token_id = record.id
+        demo = DemoRobot(id=demo_id, base_url=base_url, token=token, robot=robot, request=request)
+        demo.on_exit.append(lambda d: self._revoke(d, token_id, actor))
         with self._lock:
-            self._robots[demo.dialog_id] = demo
+            self._robots[demo_id] = demo
+        demo.start()
         return demo
 
     def list(self) -> list[DemoRobot]:
         with self._lock:
             return list(self._robots.values())
 
-    def stop(self, dialog_id: int) -> DemoRobot | None:
+    def get(self, demo_id: str) -> DemoRobot | None:
         with self._lock:
-            demo = self._robots.get(dialog_id)
+            return self._robots.get(demo_id)
+
+    def stop(self, demo_id: str) -> DemoRobot | None:
+        demo = self.get(demo_id)
         if demo is not None:
             demo.stop_event.set()
         return demo
 
-    def _finished(self, demo: DemoRobot, token_id: int, actor: str) -> None:
-        # The token dies with its robot: a demo leaves no valid credentials behind.
+    def _revoke(self, demo: DemoRobot, token_id: int, actor: str) -> None:
+        # The token dies with its robot: a demo leaves no valid credentials behind. This
+        # thread is outside any request, so it is its own unit of work.
         try:
             with self._sessions.begin() as session:
                 auth_service.revoke_token(session, token_id, actor)

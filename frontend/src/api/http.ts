@@ -127,7 +127,18 @@ export function createHttpApi(baseUrl = ""): ConsoleApi {
     async startDemoVisitor(userType: DemoUserType): Promise<DemoVisitor> {
       const { data, error, response } = await client.POST("/api/v1/demo/visitors", { body: { user_type: userType } });
       if (!data) fail(error, response);
-      return { dialogId: String(data.dialog_id), robot: data.robot, userType: data.user_type };
+      // The robot opens its dialog right after the answer; wait for it (a few requests).
+      const deadline = Date.now() + 15_000;
+      let demo = data;
+      while (demo.dialog_id === null || demo.dialog_id === undefined) {
+        if (demo.status === "failed") throw new ApiError(503, demo.error ?? "the demo robot failed");
+        if (Date.now() > deadline) throw new ApiError(504, "the demo robot did not open a dialog");
+        await new Promise((resolve) => setTimeout(resolve, 100));
+        const polled = await client.GET("/api/v1/demo/visitors/{demo_id}", { params: { path: { demo_id: data.id } } });
+        if (!polled.data) fail(polled.error, polled.response);
+        demo = polled.data;
+      }
+      return { dialogId: String(demo.dialog_id), robot: demo.robot, userType: demo.user_type };
     },
 
     eventsUrl() {

@@ -1,7 +1,7 @@
 /**
  * The live event stream (SSE) with a visible connection state and automatic reconnect.
- * EventSource retries by itself only while the server answers; when it gives up (server
- * down, restart, 5xx) we open a new one after a backoff. Every (re)open calls `onOpen`, where
+ * On any stream error we close the EventSource and open a new one after a short backoff
+ * (the browser's own retry is slow and stops on a 5xx). Every (re)open calls `onOpen`, where
  * the console reloads what it may have missed and flushes its queued decisions.
  */
 import { reconnectDelay } from "../state/backoff";
@@ -58,7 +58,8 @@ export class LiveStream {
   };
 
   private open(): void {
-    this.options.onState("connecting");
+    // While reconnecting after a loss the badge stays "offline" until the stream is back.
+    if (this.attempt === 0) this.options.onState("connecting");
     const source = new EventSource(this.options.url, { withCredentials: true });
     this.source = source;
     const deliver = (message: MessageEvent<string>): void => {
@@ -77,21 +78,18 @@ export class LiveStream {
     };
     source.onerror = () => {
       if (this.source !== source) return;
-      // CONNECTING means the browser is retrying by itself; CLOSED means it gave up.
-      this.options.onState(source.readyState === EventSource.CONNECTING ? "connecting" : "offline");
-      if (source.readyState === EventSource.CLOSED) this.scheduleReopen();
-      else if (this.attempt++ > 2) {
-        // Browsers retry at their own slow pace; take over so a restart is noticed quickly.
-        source.close();
-        this.options.onState("offline");
-        this.scheduleReopen();
-      }
+      // Take over from the browser's own slow retry: a restart should be noticed at once
+      // and the stream back within a second of the server.
+      source.close();
+      this.source = null;
+      this.options.onState("offline");
+      this.scheduleReopen();
     };
   }
 
   private scheduleReopen(): void {
     if (this.stopped || this.timer) return;
-    const delay = reconnectDelay(this.attempt++, 250, 4000, Math.random);
+    const delay = reconnectDelay(this.attempt++, 250, 2000, Math.random);
     this.timer = setTimeout(() => {
       this.timer = null;
       this.open();

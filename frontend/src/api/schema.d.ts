@@ -99,10 +99,11 @@ export interface paths {
         put?: never;
         /**
          * Start Demo Visitor
-         * @description Start a simulated robot + visitor; returns once its dialog is open (wizard, researcher).
+         * @description Start a simulated robot + visitor (wizard, researcher).
          *
          *     The robot talks to this server's own REST API with a robot token made for it (revoked
-         *     when the demo ends), so the console sees exactly what a real robot would cause.
+         *     when the demo ends), so the console sees exactly what a real robot causes. Its dialog
+         *     opens right after this answer: poll `GET /api/v1/demo/visitors/{id}` for `dialog_id`.
          */
         post: operations["startDemoVisitor"];
         delete?: never;
@@ -111,14 +112,18 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
-    "/api/v1/demo/visitors/{dialog_id}": {
+    "/api/v1/demo/visitors/{demo_id}": {
         parameters: {
             query?: never;
             header?: never;
             path?: never;
             cookie?: never;
         };
-        get?: never;
+        /**
+         * Get Demo Visitor
+         * @description One demo robot: its dialog, status and turns so far (wizard, researcher).
+         */
+        get: operations["getDemoVisitor"];
         put?: never;
         post?: never;
         /**
@@ -415,6 +420,468 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/review/agreement": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Agreement
+         * @description Cohen's kappa of two reviewers' labels on the turns both of them labeled.
+         */
+        get: operations["getAgreement"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/dialogs": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Browse Dialogs
+         * @description Recorded dialogs, newest first, filtered; keyset pages (wizard, researcher).
+         */
+        get: operations["browseDialogs"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/dialogs/{dialog_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Replay Dialog
+         * @description A dialog turn by turn: acts, observations, b_t, suggestions, labels, notes, tags.
+         */
+        get: operations["replayDialog"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/dialogs/{dialog_id}/counterfactual": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Counterfactual
+         * @description What a model version's policy, or a scripted teacher, would have done each turn.
+         */
+        get: operations["getCounterfactual"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/dialogs/{dialog_id}/exclusion": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        /**
+         * Set Dialog Exclusion
+         * @description Leave a whole dialog out of retraining (EM and policy), or put it back.
+         */
+        put: operations["setDialogExclusion"];
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/dialogs/{dialog_id}/history": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Annotation History
+         * @description Every review change of the dialog (or one turn), oldest first, with old values.
+         */
+        get: operations["getAnnotationHistory"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/dialogs/{dialog_id}/notes": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Add Dialog Note
+         * @description Add a note to a dialog or one of its turns.
+         */
+        post: operations["addDialogNote"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/dialogs/{dialog_id}/tags": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Add Dialog Tag
+         * @description Tag a dialog (e.g. `user:passive`, `gt:interested`); returns its tags.
+         */
+        post: operations["addDialogTag"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/dialogs/{dialog_id}/tags/{tag}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        post?: never;
+        /**
+         * Remove Dialog Tag
+         * @description Remove a tag (the removal is recorded in the history); returns the remaining tags.
+         */
+        delete: operations["removeDialogTag"];
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/dialogs/{dialog_id}/turns/{turn}/exclusion": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        /**
+         * Set Turn Exclusion
+         * @description Leave a turn out of (or put it back into) the policy's training data.
+         */
+        put: operations["setTurnExclusion"];
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/dialogs/{dialog_id}/turns/{turn}/label": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        /**
+         * Review Turn Label
+         * @description Set or correct the teacher label of a turn; the replaced label is kept in history.
+         */
+        put: operations["reviewTurnLabel"];
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/export/dialogs.jsonl": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Export Dialogs Jsonl
+         * @description Dialogs (filtered like the browser) with every turn, one JSON object per line.
+         */
+        get: operations["exportDialogsJsonl"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/export/models/{version}.bif": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Export Model Bif
+         * @description θ of a version (or `active`) as a BIF two-slice network (pgmpy reads it).
+         */
+        get: operations["exportModelBif"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/export/models/{version}.json": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Export Model Json
+         * @description θ (DialogModel.to_dict) and the policy (ImitationPolicy.to_dict) of a version.
+         */
+        get: operations["exportModelJson"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/export/turns.csv": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Export Turns Csv
+         * @description One row per turn, the belief b_t flattened into `b.<variable>=<state>` columns.
+         */
+        get: operations["exportTurnsCsv"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/import/jsonl": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Import Dialogs Jsonl
+         * @description Dialogs exported by another instance (dialogs.jsonl), stored as new dialogs.
+         */
+        post: operations["importDialogsJsonl"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/import/woz-csv": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Import Woz Csv
+         * @description Plain WoZ logs (dialog, turn, act, user_act, attention, o_more, o_quest[, label,
+         *     robot]), filtered with the active model into ended wizard dialogs.
+         */
+        post: operations["importWozCsv"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/metrics/accuracy": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Accuracy History
+         * @description Fig. 5: each trained version's accuracy on each ground-truth subset.
+         */
+        get: operations["getAccuracyHistory"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/metrics/interventions": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Interventions
+         * @description The wizard's overrides per suggested turn, in blocks of `bucket` ended dialogs.
+         */
+        get: operations["getInterventions"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/metrics/parameters": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Parameter History
+         * @description Fig. 4: every learnable θ entry over the model versions.
+         */
+        get: operations["getParameterHistory"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/metrics/versions/{version_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Version Metrics
+         * @description Table 3: per-act precision/recall and the confusion matrix of a version's policy on
+         *     the labeled turns of ended, non-excluded dialogs (optionally one tag).
+         */
+        get: operations["getVersionMetrics"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/reviewers": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Reviewers
+         * @description Everyone who changed a label, with how many changes.
+         */
+        get: operations["listReviewers"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/review/tags": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Tags
+         * @description Every tag in use and how many dialogs carry it.
+         */
+        get: operations["listTags"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/tokens": {
         parameters: {
             query?: never;
@@ -503,16 +970,135 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/metrics": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Prometheus Metrics
+         * @description Prometheus metrics: turn latency, retrain durations, active model version (researcher).
+         */
+        get: operations["getMetrics"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/ready": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Ready
+         * @description Readiness probe: the database answers and the active model loads (no credentials).
+         */
+        get: operations["getReadiness"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
 }
 export type webhooks = Record<string, never>;
 export interface components {
     schemas: {
+        /**
+         * AccuracyHistory
+         * @description Fig. 5: each version's accuracy on ground-truth subsets (dialogs tagged so).
+         */
+        AccuracyHistory: {
+            /** Subsets */
+            subsets: components["schemas"]["SubsetAccuracy"][];
+            /** Versions */
+            versions: number[];
+        };
+        /** ActMetrics */
+        ActMetrics: {
+            /** Precision */
+            precision: number;
+            /** Recall */
+            recall: number;
+            /** Support */
+            support: number;
+        };
         /** ActiveModelInfo */
         ActiveModelInfo: {
             /** Cpds */
             cpds: components["schemas"]["TabularCpdInfo"][];
             policy: components["schemas"]["PolicySummary"] | null;
             version: components["schemas"]["ModelVersionInfo"];
+        };
+        /**
+         * Agreement
+         * @description Cohen's kappa of two reviewers' labels on the turns both labeled.
+         */
+        Agreement: {
+            /**
+             * Confusion Matrix
+             * @description rows: reviewer_a, columns: reviewer_b
+             */
+            confusion_matrix: number[][];
+            /**
+             * Kappa
+             * @description null when fewer than 2 common turns or one class
+             */
+            kappa: number | null;
+            /** Labels */
+            labels: string[];
+            /** N Turns */
+            n_turns: number;
+            /** Observed Agreement */
+            observed_agreement: number | null;
+            /** Reviewer A */
+            reviewer_a: string;
+            /** Reviewer B */
+            reviewer_b: string;
+        };
+        /** AnnotationEventOut */
+        AnnotationEventOut: {
+            /** Actor */
+            actor: string;
+            /**
+             * At
+             * Format: date-time
+             */
+            at: string;
+            /** Dialog Id */
+            dialog_id: number;
+            /**
+             * Field
+             * @description label | excluded | dialog_excluded | tag_added | tag_removed
+             */
+            field: string;
+            /** Id */
+            id: number;
+            /** New Value */
+            new_value: unknown;
+            /** Old At */
+            old_at: string | null;
+            /**
+             * Old By
+             * @description Who gave the replaced value
+             */
+            old_by: string | null;
+            /** Old Value */
+            old_value: unknown;
+            /** Reason */
+            reason: string | null;
+            /** Turn */
+            turn: number | null;
         };
         /** AuditEntryInfo */
         AuditEntryInfo: {
@@ -533,6 +1119,65 @@ export interface components {
             id: number;
             /** Target */
             target: string | null;
+        };
+        /** Body_importDialogsJsonl */
+        Body_importDialogsJsonl: {
+            /**
+             * File
+             * Format: binary
+             */
+            file: string;
+        };
+        /** Body_importWozCsv */
+        Body_importWozCsv: {
+            /**
+             * File
+             * Format: binary
+             */
+            file: string;
+        };
+        /** Counterfactual */
+        Counterfactual: {
+            /** Dialog Id */
+            dialog_id: number;
+            /** Model Version Id */
+            model_version_id: number;
+            /**
+             * Source
+             * @description model:<id> or teacher:<name>
+             */
+            source: string;
+            /** Turns */
+            turns: components["schemas"]["CounterfactualTurn"][];
+        };
+        /** CounterfactualTurn */
+        CounterfactualTurn: {
+            /**
+             * Action
+             * @description What the chosen source would have done
+             */
+            action: string | null;
+            /**
+             * Belief
+             * @description b_{t-1} re-filtered under the chosen θ
+             */
+            belief: {
+                [key: string]: {
+                    [key: string]: number;
+                };
+            };
+            /** Confidence */
+            confidence: number | null;
+            /** Ranking */
+            ranking: {
+                [key: string]: unknown;
+            }[];
+            /** Recorded Act */
+            recorded_act: string | null;
+            /** Recorded Suggestion */
+            recorded_suggestion: string | null;
+            /** Turn */
+            turn: number;
         };
         /**
          * DecisionIn
@@ -603,10 +1248,18 @@ export interface components {
         };
         /** DemoVisitorOut */
         DemoVisitorOut: {
-            /** Dialog Id */
-            dialog_id: number;
+            /**
+             * Dialog Id
+             * @description Set once the robot has opened its dialog
+             */
+            dialog_id: number | null;
             /** Error */
             error?: string | null;
+            /**
+             * Id
+             * @description The demo's id (poll GET /api/v1/demo/visitors/{id})
+             */
+            id: string;
             /**
              * Mode
              * @enum {string}
@@ -618,7 +1271,7 @@ export interface components {
              * Status
              * @enum {string}
              */
-            status: "running" | "finished" | "failed" | "stopped";
+            status: "starting" | "running" | "finished" | "failed" | "stopped";
             /**
              * Turns
              * @description Observations posted so far
@@ -768,6 +1421,61 @@ export interface components {
              */
             turn: number;
         };
+        /** DialogPage */
+        DialogPage: {
+            /** Items */
+            items: components["schemas"]["DialogRow"][];
+            /**
+             * Next Cursor
+             * @description Pass as `cursor` for the next (older) page
+             */
+            next_cursor: number | null;
+        };
+        /**
+         * DialogRow
+         * @description One line of the dialog browser.
+         */
+        DialogRow: {
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Ended At */
+            ended_at: string | null;
+            /** Excluded */
+            excluded: boolean;
+            /** Id */
+            id: number;
+            /**
+             * Mode
+             * @enum {string}
+             */
+            mode: "wizard" | "dagger" | "autonomous";
+            /** Model Version Id */
+            model_version_id: number | null;
+            /** Robot */
+            robot: string;
+            /**
+             * Status
+             * @enum {string}
+             */
+            status: "open" | "ended";
+            /** Tags */
+            tags: string[];
+            /** Turns */
+            turns: number;
+            /**
+             * Unlabeled Turns
+             * @description Decided turns without a teacher label
+             */
+            unlabeled_turns: number;
+            /**
+             * User Type
+             * @description metadata.user_type, when the robot sent one
+             */
+            user_type: string | null;
+        };
         /** DomainInfo */
         DomainInfo: {
             /** Description */
@@ -787,6 +1495,13 @@ export interface components {
             /** Variables */
             variables: components["schemas"]["VariableInfo"][];
         };
+        /** ExclusionIn */
+        ExclusionIn: {
+            /** Excluded */
+            excluded: boolean;
+            /** Reason */
+            reason?: string | null;
+        };
         /** HTTPValidationError */
         HTTPValidationError: {
             /** Detail */
@@ -798,6 +1513,48 @@ export interface components {
             status: string;
             /** Version */
             version: string;
+        };
+        /** ImportResult */
+        ImportResult: {
+            /** Dialog Ids */
+            dialog_ids: number[];
+            /** Dialogs */
+            dialogs: number;
+            /**
+             * Skipped
+             * @description Why an input dialog was not imported
+             */
+            skipped: string[];
+            /** Turns */
+            turns: number;
+        };
+        /**
+         * InterventionHistory
+         * @description Overrides per suggested turn over time, in blocks of `bucket` dialogs.
+         */
+        InterventionHistory: {
+            /** Bucket */
+            bucket: number;
+            /** Points */
+            points: components["schemas"]["InterventionPoint"][];
+        };
+        /** InterventionPoint */
+        InterventionPoint: {
+            /** First Dialog Id */
+            first_dialog_id: number;
+            /** Last Dialog Id */
+            last_dialog_id: number;
+            /** Overrides */
+            overrides: number;
+            /** Rate */
+            rate: number | null;
+            /**
+             * Started At
+             * Format: date-time
+             */
+            started_at: string;
+            /** Suggested Turns */
+            suggested_turns: number;
         };
         /** LabelIn */
         LabelIn: {
@@ -913,6 +1670,29 @@ export interface components {
             /** Turn */
             turn: number;
         };
+        /** NoteIn */
+        NoteIn: {
+            /** Body */
+            body: string;
+            /** Turn */
+            turn?: number | null;
+        };
+        /** NoteOut */
+        NoteOut: {
+            /** Author */
+            author: string;
+            /** Body */
+            body: string;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Id */
+            id: number;
+            /** Turn */
+            turn: number | null;
+        };
         /**
          * ObservationIn
          * @description What the robot perceived after executing turn t's act (o_t).
@@ -979,6 +1759,30 @@ export interface components {
             /** Title */
             title: string;
         };
+        /**
+         * ParameterHistory
+         * @description Fig. 4: learned θ entries over the versions.
+         */
+        ParameterHistory: {
+            /** Created At */
+            created_at: string[];
+            /** Series */
+            series: components["schemas"]["ParameterSeries"][];
+            /** Versions */
+            versions: number[];
+        };
+        /** ParameterSeries */
+        ParameterSeries: {
+            /**
+             * Name
+             * @description e.g. P(g_more=true | a=present, g_more_prev=true)
+             */
+            name: string;
+            /** Values */
+            values: (number | null)[];
+            /** Variable */
+            variable: string;
+        };
         /** PolicySummary */
         PolicySummary: {
             /** Classes */
@@ -998,6 +1802,154 @@ export interface components {
             action: string;
             /** P */
             p: number;
+        };
+        /**
+         * Readiness
+         * @description Whether this process can serve turns; only booleans, as it answers without credentials.
+         */
+        Readiness: {
+            /**
+             * Database
+             * @description A query on the database succeeded
+             */
+            database: boolean;
+            /**
+             * Message
+             * @description Why not ready
+             */
+            message?: string | null;
+            /**
+             * Model
+             * @description The active model version is loaded
+             */
+            model: boolean;
+            /**
+             * Status
+             * @enum {string}
+             */
+            status: "ready" | "not_ready";
+        };
+        /**
+         * Replay
+         * @description A dialog turn by turn, with everything the reviewer annotates.
+         */
+        Replay: {
+            /** Beta */
+            beta: number;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Created By */
+            created_by: string;
+            /** End Reason */
+            end_reason: string | null;
+            /** Ended At */
+            ended_at: string | null;
+            /** Excluded */
+            excluded: boolean;
+            /** Exhibit */
+            exhibit: string | null;
+            /** Id */
+            id: number;
+            /**
+             * Initial Belief
+             * @description b_0 under the dialog's model version
+             */
+            initial_belief: {
+                [key: string]: {
+                    [key: string]: number;
+                };
+            };
+            /** Metadata */
+            metadata: {
+                [key: string]: unknown;
+            };
+            /**
+             * Mode
+             * @enum {string}
+             */
+            mode: "wizard" | "dagger" | "autonomous";
+            /** Model Version Id */
+            model_version_id: number | null;
+            /** Notes */
+            notes: components["schemas"]["NoteOut"][];
+            /** Robot */
+            robot: string;
+            /**
+             * Status
+             * @enum {string}
+             */
+            status: "open" | "ended";
+            /** Tags */
+            tags: string[];
+            /** Turns */
+            turns: components["schemas"]["ReplayTurn"][];
+        };
+        /**
+         * ReplayTurn
+         * @description Turn t: a_t (decided from b_{t-1}), o_t, b_t, and how the act was chosen.
+         */
+        ReplayTurn: {
+            /** Act */
+            act: string | null;
+            /**
+             * Belief
+             * @description Marginals of b_t (null until observed)
+             */
+            belief: {
+                [key: string]: {
+                    [key: string]: number;
+                };
+            } | null;
+            /**
+             * Changes
+             * @description How many annotation events touch this turn
+             */
+            changes: number;
+            /** Confidence */
+            confidence: number | null;
+            /** Decided At */
+            decided_at: string | null;
+            /** Decided By */
+            decided_by: string | null;
+            /** Decision Latency Ms */
+            decision_latency_ms: number | null;
+            /** Excluded */
+            excluded: boolean;
+            /** Label */
+            label: string | null;
+            /** Label At */
+            label_at: string | null;
+            /** Label By */
+            label_by: string | null;
+            /** Label Reason */
+            label_reason: string | null;
+            /** Model Version Id */
+            model_version_id: number | null;
+            /** Observation */
+            observation: {
+                [key: string]: unknown;
+            } | null;
+            /** Observed At */
+            observed_at: string | null;
+            /**
+             * Opened At
+             * Format: date-time
+             */
+            opened_at: string;
+            /** Source */
+            source: ("wizard" | "policy") | null;
+            /** Speech Act */
+            speech_act: string | null;
+            suggestion: components["schemas"]["Suggestion"] | null;
+            /** Summary Act */
+            summary_act: number | null;
+            /** Teacher Turn */
+            teacher_turn: boolean | null;
+            /** Turn */
+            turn: number;
         };
         /** RetrainRequest */
         RetrainRequest: {
@@ -1025,6 +1977,22 @@ export interface components {
             /** Seconds */
             seconds: number;
             version: components["schemas"]["ModelVersionInfo"];
+        };
+        /** ReviewerCount */
+        ReviewerCount: {
+            /** Label Changes */
+            label_changes: number;
+            /** Reviewer */
+            reviewer: string;
+        };
+        /** SubsetAccuracy */
+        SubsetAccuracy: {
+            /** Accuracy */
+            accuracy: (number | null)[];
+            /** N Dialogs */
+            n_dialogs: number;
+            /** Subset */
+            subset: string;
         };
         /**
          * Suggestion
@@ -1085,6 +2053,18 @@ export interface components {
             variable: string;
             /** Variable Card */
             variable_card: number;
+        };
+        /** TagCount */
+        TagCount: {
+            /** Dialogs */
+            dialogs: number;
+            /** Tag */
+            tag: string;
+        };
+        /** TagIn */
+        TagIn: {
+            /** Tag */
+            tag: string;
         };
         /** TokenCreate */
         TokenCreate: {
@@ -1156,6 +2136,16 @@ export interface components {
              */
             role: "robot" | "wizard" | "researcher" | "admin";
         };
+        /** TurnLabelIn */
+        TurnLabelIn: {
+            /**
+             * Label
+             * @description The teacher's act; null removes it
+             */
+            label: string | null;
+            /** Reason */
+            reason?: string | null;
+        };
         /** TurnOut */
         TurnOut: {
             /** Act */
@@ -1164,7 +2154,7 @@ export interface components {
              * Belief
              * @description Marginals of b_turn once observed
              */
-            belief: {
+            belief?: {
                 [key: string]: {
                     [key: string]: number;
                 };
@@ -1282,6 +2272,40 @@ export interface components {
             parents: string[];
             /** States */
             states: string[];
+        };
+        /**
+         * VersionMetrics
+         * @description Table 3 for one version: its policy on the chosen labeled turns, θ re-filtered.
+         */
+        VersionMetrics: {
+            /** Accuracy */
+            accuracy: number | null;
+            /**
+             * Confusion Matrix
+             * @description rows: teacher label, cols: policy
+             */
+            confusion_matrix: number[][];
+            /** Labels */
+            labels: string[];
+            /** Macro F1 */
+            macro_f1: number | null;
+            /** Model Version Id */
+            model_version_id: number;
+            /** N Dialogs */
+            n_dialogs: number;
+            /** N Turns */
+            n_turns: number;
+            /** Per Act */
+            per_act: {
+                [key: string]: components["schemas"]["ActMetrics"];
+            };
+            /**
+             * Stored
+             * @description The metrics saved when the version was trained
+             */
+            stored: {
+                [key: string]: unknown;
+            };
         };
     };
     responses: never;
@@ -1428,7 +2452,38 @@ export interface operations {
         };
         responses: {
             /** @description Successful Response */
-            201: {
+            202: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["DemoVisitorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    getDemoVisitor: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                demo_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1452,7 +2507,7 @@ export interface operations {
             query?: never;
             header?: never;
             path: {
-                dialog_id: number;
+                demo_id: string;
             };
             cookie?: never;
         };
@@ -1956,6 +3011,783 @@ export interface operations {
             };
         };
     };
+    getAgreement: {
+        parameters: {
+            query: {
+                reviewer_a: string;
+                reviewer_b: string;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Agreement"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    browseDialogs: {
+        parameters: {
+            query?: {
+                /** @description next_cursor of the last page */
+                cursor?: number | null;
+                limit?: number;
+                robot?: string | null;
+                mode?: ("wizard" | "dagger" | "autonomous") | null;
+                status?: ("open" | "ended") | null;
+                /** @description created at or after */
+                created_from?: string | null;
+                /** @description created before */
+                created_to?: string | null;
+                model_version?: number | null;
+                tag?: string | null;
+                user_type?: string | null;
+                /** @description has decided, unlabeled turns */
+                unlabeled?: boolean | null;
+                /** @description excluded from training */
+                excluded?: boolean | null;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["DialogPage"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    replayDialog: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                dialog_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Replay"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    getCounterfactual: {
+        parameters: {
+            query?: {
+                /** @description model version (default: active) */
+                version?: number | null;
+                /** @description polite | strict | guessing */
+                teacher?: string | null;
+            };
+            header?: never;
+            path: {
+                dialog_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Counterfactual"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    setDialogExclusion: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                dialog_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["ExclusionIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Replay"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    getAnnotationHistory: {
+        parameters: {
+            query?: {
+                turn?: number | null;
+            };
+            header?: never;
+            path: {
+                dialog_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["AnnotationEventOut"][];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    addDialogNote: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                dialog_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["NoteIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["NoteOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    addDialogTag: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                dialog_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["TagIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": string[];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    removeDialogTag: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                dialog_id: number;
+                tag: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": string[];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    setTurnExclusion: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                dialog_id: number;
+                turn: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["ExclusionIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ReplayTurn"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    reviewTurnLabel: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                dialog_id: number;
+                turn: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["TurnLabelIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ReplayTurn"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    exportDialogsJsonl: {
+        parameters: {
+            query?: {
+                robot?: string | null;
+                mode?: ("wizard" | "dagger" | "autonomous") | null;
+                status?: ("open" | "ended") | null;
+                /** @description created at or after */
+                created_from?: string | null;
+                /** @description created before */
+                created_to?: string | null;
+                model_version?: number | null;
+                tag?: string | null;
+                user_type?: string | null;
+                /** @description has decided, unlabeled turns */
+                unlabeled?: boolean | null;
+                /** @description excluded from training */
+                excluded?: boolean | null;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/x-ndjson": unknown;
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    exportModelBif: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                version: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "text/plain": string;
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    exportModelJson: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                version: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": unknown;
+                    "text/plain": string;
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    exportTurnsCsv: {
+        parameters: {
+            query?: {
+                robot?: string | null;
+                mode?: ("wizard" | "dagger" | "autonomous") | null;
+                status?: ("open" | "ended") | null;
+                /** @description created at or after */
+                created_from?: string | null;
+                /** @description created before */
+                created_to?: string | null;
+                model_version?: number | null;
+                tag?: string | null;
+                user_type?: string | null;
+                /** @description has decided, unlabeled turns */
+                unlabeled?: boolean | null;
+                /** @description excluded from training */
+                excluded?: boolean | null;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "text/csv": unknown;
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    importDialogsJsonl: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "multipart/form-data": components["schemas"]["Body_importDialogsJsonl"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ImportResult"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    importWozCsv: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "multipart/form-data": components["schemas"]["Body_importWozCsv"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ImportResult"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    getAccuracyHistory: {
+        parameters: {
+            query: {
+                /** @description tags naming ground-truth subsets */
+                subset: string[];
+                version?: number[] | null;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["AccuracyHistory"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    getInterventions: {
+        parameters: {
+            query?: {
+                bucket?: number;
+                last?: number;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InterventionHistory"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    getParameterHistory: {
+        parameters: {
+            query?: {
+                /** @description e.g. g_more, u_quest */
+                variable?: string[] | null;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ParameterHistory"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    getVersionMetrics: {
+        parameters: {
+            query?: {
+                tag?: string | null;
+                /** @description newest N ended dialogs */
+                last?: number;
+            };
+            header?: never;
+            path: {
+                version_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["VersionMetrics"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    listReviewers: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ReviewerCount"][];
+                };
+            };
+        };
+    };
+    listTags: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["TagCount"][];
+                };
+            };
+        };
+    };
     listTokens: {
         parameters: {
             query?: never;
@@ -2109,6 +3941,55 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["Health"];
+                };
+            };
+        };
+    };
+    getMetrics: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Prometheus text */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "text/plain; version=1.0.0; charset=utf-8": unknown;
+                };
+            };
+        };
+    };
+    getReadiness: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Readiness"];
+                };
+            };
+            /** @description Not ready (database or model) */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Readiness"];
                 };
             };
         };

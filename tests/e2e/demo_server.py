@@ -1,0 +1,76 @@
+"""A real uvicorn server (in a thread, on loopback) whose app has the demo router mounted.
+
+Until the app factory mounts `ozmimic.demo.router` itself, this adds it (before the
+console's catch-all route); once mounted there, it is used as is.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+import uvicorn
+from fastapi import FastAPI
+from tests.fixtures.database import fresh_database
+from tests.fixtures.live_server import free_port
+from tests.fixtures.seeding import ADMIN_PASSWORD, Credentials, seed_accounts
+
+from ozmimic.app import create_app
+from ozmimic.demo import router as demo_router
+from ozmimic.settings import Settings
+
+DEMO_PATH = "/api/v1/demo/visitors"
+
+
+def app_with_demo(settings: Settings) -> FastAPI:
+    app = create_app(settings)
+    if DEMO_PATH not in {getattr(r, "path", "") for r in app.router.routes}:
+        app.include_router(demo_router)
+        catch_all = [r for r in app.router.routes if getattr(r, "path", "") == "/{path:path}"]
+        for route in catch_all:
+            app.router.routes.remove(route)
+            app.router.routes.append(route)
+    return app
+
+
+@dataclass
+class DemoServer:
+    url: str
+    credentials: Credentials
+
+
+@contextmanager
+def demo_server(tmp_path: Path) -> Iterator[DemoServer]:
+    with fresh_database("sqlite", tmp_path) as database_url:
+        credentials = seed_accounts(database_url)
+        settings = Settings(
+            env="test",
+            database_url=database_url,
+            admin_password=ADMIN_PASSWORD,
+            secret_key="demo-server-secret-0123456789",
+        )
+        port = free_port()
+        config = uvicorn.Config(
+            app_with_demo(settings), host="127.0.0.1", port=port, log_level="warning"
+        )
+        server = uvicorn.Server(config)
+        thread = threading.Thread(target=server.run, daemon=True)
+        thread.start()
+        url = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            try:
+                if httpx.get(f"{url}/health", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                time.sleep(0.05)
+        try:
+            yield DemoServer(url, credentials)
+        finally:
+            server.should_exit = True
+            thread.join(15)

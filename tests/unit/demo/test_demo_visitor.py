@@ -1,0 +1,133 @@
+"""The demo visitor through a real server: a simulated robot + visitor run a whole dialog."""
+
+from __future__ import annotations
+
+import time
+import uuid
+from pathlib import Path
+
+import httpx
+import pytest
+from tests.e2e.demo_server import demo_server
+
+from ozmimic.belief import Evidence
+from ozmimic.demo.service import observation_body
+
+
+def test_observation_body_turns_an_nbest_dict_into_the_contract_list() -> None:
+    body = observation_body(3, Evidence(user_act={"affirm": 0.7, "negate": 0.3}, attention=0.8))
+    assert body == {
+        "turn": 3,
+        "user_act": [{"act": "affirm", "p": 0.7}, {"act": "negate", "p": 0.3}],
+        "attention": 0.8,
+    }
+    assert observation_body(1, Evidence(user_act="silence")) == {"turn": 1, "user_act": "silence"}
+    assert observation_body(2, Evidence()) == {"turn": 2}
+
+
+def _decide(client: httpx.Client, dialog_id: int, turn: int, action: str) -> None:
+    response = client.post(
+        f"/api/v1/dialogs/{dialog_id}/decisions",
+        json={"turn": turn, "action": action},
+        headers={"Idempotency-Key": str(uuid.uuid4())},
+    )
+    assert response.status_code == 200, response.text
+
+
+def _start(client: httpx.Client, **body: object) -> dict[str, object]:
+    """Start a demo and wait until its robot has opened the dialog."""
+    started = client.post("/api/v1/demo/visitors", json=body)
+    assert started.status_code == 202, started.text
+    demo_id = started.json()["id"]
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline:
+        demo = client.get(f"/api/v1/demo/visitors/{demo_id}").json()
+        if demo["dialog_id"] is not None or demo["status"] == "failed":
+            return demo  # type: ignore[no-any-return]
+        time.sleep(0.05)
+    raise AssertionError("the demo robot did not open its dialog")
+
+
+def _wait_for_turn(client: httpx.Client, dialog_id: int, turn: int) -> dict[str, object]:
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline:
+        detail = client.get(f"/api/v1/dialogs/{dialog_id}").json()
+        if detail["turn"] >= turn or detail["status"] == "ended":
+            return detail  # type: ignore[no-any-return]
+        time.sleep(0.05)
+    raise AssertionError(f"dialog {dialog_id} did not reach turn {turn}")
+
+
+@pytest.mark.parametrize("user_type", ["interested", "mixture"])
+def test_a_demo_visitor_answers_every_executed_act_until_the_end(
+    tmp_path: Path, user_type: str
+) -> None:
+    with demo_server(tmp_path) as server:
+        wizard = httpx.Client(
+            base_url=server.url,
+            headers={"Authorization": f"Bearer {server.credentials.wizard_token}"},
+            timeout=30,
+        )
+        demo = _start(wizard, user_type=user_type, pace_seconds=0, seed=7)
+        assert demo["user_type"] == user_type and demo["status"] == "running", demo
+        dialog_id = demo["dialog_id"]
+
+        for turn, act in enumerate(["present", "offer_more", "present", "end"], start=1):
+            _decide(wizard, dialog_id, turn, act)
+            detail = _wait_for_turn(wizard, dialog_id, turn + 1)
+        assert detail["status"] == "ended"
+        turns = detail["turns"]
+        assert [t["act"] for t in turns] == ["present", "offer_more", "present", "end"]
+        # Every executed act got an observation from the simulated visitor's recogniser.
+        assert all(t["observation"] and "user_act" in t["observation"] for t in turns)
+        assert detail["robot"] == demo["robot"] and detail["metadata"]["user_type"] == user_type
+
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            listed = wizard.get("/api/v1/demo/visitors").json()
+            if listed and listed[0]["status"] == "finished":
+                break
+            time.sleep(0.05)
+        assert listed[0]["status"] == "finished" and listed[0]["turns"] == 4
+        # The demo's robot token dies with it.
+        admin = httpx.Client(
+            base_url=server.url,
+            headers={"Authorization": f"Bearer {server.credentials.admin_token}"},
+        )
+        tokens = [t for t in admin.get("/api/v1/tokens").json() if t["robot"] == demo["robot"]]
+        assert len(tokens) == 1 and tokens[0]["revoked_at"] is not None
+
+
+def test_a_robot_token_cannot_start_a_demo(tmp_path: Path) -> None:
+    with demo_server(tmp_path) as server:
+        response = httpx.post(
+            f"{server.url}/api/v1/demo/visitors",
+            json={"user_type": "passive"},
+            headers={"Authorization": f"Bearer {server.credentials.robot_token}"},
+        )
+        assert response.status_code == 403
+        unknown = httpx.post(
+            f"{server.url}/api/v1/demo/visitors",
+            json={"user_type": "grumpy"},
+            headers={"Authorization": f"Bearer {server.credentials.wizard_token}"},
+        )
+        assert unknown.status_code == 422 and "user_type" in unknown.text
+
+
+def test_seeded_demo_visitors_behave_the_same(tmp_path: Path) -> None:
+    """Same seed, same acts → same observations (the demo is reproducible for a tutorial)."""
+    observations = []
+    for _ in range(2):
+        with demo_server(tmp_path / str(len(observations))) as server:
+            wizard = httpx.Client(
+                base_url=server.url,
+                headers={"Authorization": f"Bearer {server.credentials.wizard_token}"},
+                timeout=30,
+            )
+            demo = _start(wizard, user_type="chatter", pace_seconds=0, seed=11)
+            for turn, act in enumerate(["present", "offer_questions"], start=1):
+                _decide(wizard, demo["dialog_id"], turn, act)
+                detail = _wait_for_turn(wizard, demo["dialog_id"], turn + 1)
+            observations.append([t["observation"] for t in detail["turns"][:2]])
+    assert observations[0] == observations[1]
+    assert all(o is not None for o in observations[0])
