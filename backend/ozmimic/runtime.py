@@ -34,7 +34,7 @@ class Runtime:
     retrain_lock: threading.Lock = field(default_factory=threading.Lock)
 
 
-def get_runtime(request: Request) -> Runtime:
+async def get_runtime(request: Request) -> Runtime:
     runtime: Runtime = request.app.state.runtime
     return runtime
 

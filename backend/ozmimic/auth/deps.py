@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import hmac
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 from fastapi import Depends, Request
 
 from ozmimic.auth import security, service
 from ozmimic.auth.principal import Principal
 from ozmimic.auth.roles import Role
-from ozmimic.db.session import SessionDep
 from ozmimic.errors import Forbidden, NotAuthenticated
 from ozmimic.settings import Settings
+
+if TYPE_CHECKING:
+    from ozmimic.runtime import Runtime
 
 SESSION_COOKIE = "ozmimic_session"
 CSRF_COOKIE = "ozmimic_csrf"
@@ -25,18 +27,29 @@ def _settings(request: Request) -> Settings:
     return settings
 
 
-def get_principal(request: Request, session: SessionDep) -> Principal:
+def get_principal(request: Request) -> Principal:
+    """Authenticate in a short read transaction of its own.
+
+    Not the request's session: a long-poll must not hold a transaction (on SQLite, the
+    write lock) while it waits.
+    """
+    runtime: Runtime = request.app.state.runtime
     authorization = request.headers.get("authorization")
     if authorization:
         scheme, _, token = authorization.partition(" ")
         if scheme.lower() != "bearer" or not token.strip():
             raise NotAuthenticated("Authorization header must be 'Bearer <token>'")
-        principal = service.principal_from_bearer(session, token.strip())
+        with runtime.read_sessionmaker() as session:
+            principal, stale = service.principal_from_bearer(session, token.strip())
+        if stale:
+            with runtime.sessionmaker.begin() as session:
+                service.touch_token(session, principal.id)
     else:
         cookie_value = request.cookies.get(SESSION_COOKIE)
         if not cookie_value:
             raise NotAuthenticated("log in or send 'Authorization: Bearer <token>'")
-        principal, digest = service.principal_from_cookie(session, cookie_value)
+        with runtime.read_sessionmaker() as session:
+            principal, digest = service.principal_from_cookie(session, cookie_value)
         if request.method not in SAFE_METHODS:
             _check_csrf(request, digest)
     request.state.principal = principal
@@ -63,7 +76,7 @@ class RequireRole:
     def __init__(self, *roles: Role) -> None:
         self.roles = frozenset(roles) | {"admin"}
 
-    def __call__(self, principal: CurrentPrincipal) -> Principal:
+    async def __call__(self, principal: CurrentPrincipal) -> Principal:
         if principal.role not in self.roles:
             allowed = ", ".join(sorted(self.roles))
             raise Forbidden(f"role {principal.role!r} may not do this (allowed: {allowed})")

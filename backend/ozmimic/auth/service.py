@@ -102,17 +102,22 @@ def principal_from_cookie(session: Session, cookie_value: str) -> tuple[Principa
     return principal, digest
 
 
-def principal_from_bearer(session: Session, token: str) -> Principal:
-    tokens = TokenRepository(session)
-    record = tokens.by_digest(security.token_digest(token))
+def principal_from_bearer(session: Session, token: str) -> tuple[Principal, bool]:
+    """The token's principal, and whether its last-use time is due for an update."""
+    record = TokenRepository(session).by_digest(security.token_digest(token))
     if record is None:
         raise NotAuthenticated("unknown bearer token")
     if record.revoked_at is not None:
         raise NotAuthenticated("bearer token was revoked")
-    now = utcnow()
-    if record.last_used_at is None or now - _aware(record.last_used_at) > TOKEN_TOUCH_INTERVAL:
-        tokens.touch(record.id, now)
-    return Principal("token", record.id, record.name, record.role, robot=record.robot)  # type: ignore[arg-type]
+    stale = record.last_used_at is None or (
+        utcnow() - _aware(record.last_used_at) > TOKEN_TOUCH_INTERVAL
+    )
+    principal = Principal("token", record.id, record.name, record.role, robot=record.robot)  # type: ignore[arg-type]
+    return principal, stale
+
+
+def touch_token(session: Session, token_id: int) -> None:
+    TokenRepository(session).touch(token_id, utcnow())
 
 
 def create_token(

@@ -151,15 +151,17 @@ class DialogService:
                 created_by=self.principal.label,
             )
         )
-        first = self._open_turn(dialog, 1, posterior, loaded)
-        out = dialog_out(dialog, first)
-        request.remember(self.session, 201, out.model_dump(mode="json"))
-        bus = self.runtime.bus
-        opened = out.model_dump(mode="json")
+        # Registered first so that consoles hear of the dialog before its first suggestion.
+        opened: dict[str, Any] = {}
+        bus, dialog_id, robot = self.runtime.bus, dialog.id, dialog.robot
         on_commit(
             self.session,
-            lambda: bus.publish("dialog.opened", dialog.id, 1, dialog.robot, dialog=opened),
+            lambda: bus.publish("dialog.opened", dialog_id, 1, robot, dialog=opened),
         )
+        first = self._open_turn(dialog, 1, posterior, loaded)
+        out = dialog_out(dialog, first)
+        opened.update(out.model_dump(mode="json"))
+        request.remember(self.session, 201, out.model_dump(mode="json"))
         return 201, out
 
     def _open_turn(self, dialog: Dialog, number: int, posterior: Any, loaded: LoadedModel) -> Turn:
@@ -332,6 +334,7 @@ class DialogService:
             )
         self.session.flush()
         self.session.refresh(dialog)
+        self._announce_observation(dialog, turn, marginals, done)
         suggestion = None
         if not done:
             next_turn = self._open_turn(dialog, body.turn + 1, posterior, loaded)
@@ -344,7 +347,6 @@ class DialogService:
             next_turn=None if done else body.turn + 1,
         )
         request.remember(self.session, 200, result.model_dump(mode="json"))
-        self._announce_observation(dialog, turn, marginals, done)
         return result
 
     def _announce_observation(

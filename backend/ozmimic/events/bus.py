@@ -50,7 +50,7 @@ class LiveEvent:
         }
 
 
-@dataclass
+@dataclass(eq=False)  # identity hash: subscribers live in a set
 class _Subscriber:
     queue: asyncio.Queue[LiveEvent]
     dialog_id: int | None
