@@ -20,8 +20,9 @@ def snapshot(database_url: str) -> dict[str, list[tuple[Any, ...]]]:
         with engine.connect() as connection:
             for name, table in sorted(metadata.tables.items()):
                 columns = list(table.columns)
-                rows = connection.execute(select(*columns).order_by(*columns)).all()
-                result[name] = [tuple(row) for row in rows]
+                # JSON columns have no ordering operator on PostgreSQL: sort in Python.
+                rows = connection.execute(select(*columns)).all()
+                result[name] = sorted((tuple(row) for row in rows), key=repr)
         return result
     finally:
         engine.dispose()
