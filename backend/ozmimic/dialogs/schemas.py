@@ -41,6 +41,9 @@ class DialogCreate(BaseModel):
     )
     exhibit: str | None = Field(default=None, max_length=256)
     metadata: dict[str, Any] = Field(default_factory=dict, max_length=64)
+    seed: int | None = Field(
+        default=None, ge=0, lt=2**31, description="Seed of the dagger β coins (default random)"
+    )
 
 
 class DialogOut(BaseModel):

@@ -146,7 +146,7 @@ class DialogService:
                 current_turn=1,
                 belief=state.to_dict(),
                 marginals=marginals_json(posterior.marginals),
-                seed=secrets.randbits(31),
+                seed=secrets.randbits(31) if body.seed is None else body.seed,
                 model_version_id=loaded.version_id,
                 created_by=self.principal.label,
             )

@@ -1,0 +1,116 @@
+"""After a retrain through the API, suggestions appear and dagger/autonomous dialogs run."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+from fastapi.testclient import TestClient
+from tests.fixtures.app import Api, make_settings
+from tests.fixtures.database import sqlite_database
+from tests.fixtures.seeding import seed_accounts
+from tests.integration.helpers import run_dialog
+
+from ozmimic.app import create_app
+
+DEMONSTRATIONS = 8
+
+
+@pytest.fixture(scope="module")
+def trained_api(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Api]:
+    """One app whose wizard demonstrated a few dialogs and which then retrained (SQLite)."""
+    with sqlite_database(tmp_path_factory.mktemp("modes")) as url:
+        credentials = seed_accounts(url)
+        with TestClient(create_app(make_settings(url))) as client:
+            api = Api(client, credentials, url)
+            for index in range(DEMONSTRATIONS):
+                run_dialog(api.robot, api.wizard, "robot-1", end_at=6 + index % 4)
+            yield api
+
+
+@pytest.fixture(scope="module")
+def retrained(trained_api: Api) -> dict[str, object]:
+    before = trained_api.wizard.get("/api/v1/models/active").json()["version"]["id"]
+    response = trained_api.admin.post("/api/v1/models/retrain", json={"activate": True})
+    assert response.status_code == 200, response.text
+    version = response.json()["version"]
+    if not version["active"]:  # the activation gate may keep a candidate back
+        activated = trained_api.admin.post(f"/api/v1/models/{version['id']}/activate")
+        assert activated.status_code == 200, activated.text
+    return {"before": before, "version": version}
+
+
+def test_retrain_stores_a_new_active_version_with_a_policy(
+    trained_api: Api, retrained: dict[str, object]
+) -> None:
+    version = retrained["version"]
+    assert isinstance(version, dict)
+    assert version["id"] != retrained["before"]
+    assert version["has_policy"] is True and version["n_dialogs"] == DEMONSTRATIONS
+    active = trained_api.wizard.get("/api/v1/models/active").json()
+    assert active["version"]["id"] == version["id"]
+    assert active["policy"] is not None and "end" in active["policy"]["classes"]
+    listed = trained_api.wizard.get("/api/v1/models").json()
+    assert [v["id"] for v in listed if v["active"]] == [version["id"]]
+
+
+def test_suggestions_come_from_the_new_policy(
+    trained_api: Api, retrained: dict[str, object]
+) -> None:
+    dialog = trained_api.robot.post("/api/v1/dialogs", json={"robot": "robot-1"}).json()
+    suggestion = dialog["suggestion"]
+    assert suggestion is not None
+    domain_acts = {
+        a["name"] for a in trained_api.wizard.get("/api/v1/domain").json()["system_acts"]
+    }
+    assert suggestion["action"] in domain_acts
+    ranking = suggestion["ranking"]
+    assert ranking[0]["action"] == suggestion["action"]
+    assert ranking[0]["p"] == pytest.approx(suggestion["confidence"])
+    assert all(a["p"] >= b["p"] for a, b in zip(ranking, ranking[1:], strict=False))
+    # The wizard demonstrated "present" at turn 1 every time.
+    assert suggestion["action"] == "present"
+
+
+def test_autonomous_dialog_is_decided_by_the_policy(
+    trained_api: Api, retrained: dict[str, object]
+) -> None:
+    dialog = trained_api.robot.post(
+        "/api/v1/dialogs", json={"robot": "robot-1", "mode": "autonomous"}
+    ).json()
+    url = f"/api/v1/dialogs/{dialog['id']}"
+    action = trained_api.robot.get(f"{url}/next-action")
+    assert action.status_code == 200
+    body = action.json()
+    assert body["source"] == "policy" and body["action"] == dialog["suggestion"]["action"]
+    assert body["confidence"] == pytest.approx(dialog["suggestion"]["confidence"])
+    # A wizard's choice on a policy turn is stored as the label only.
+    label = trained_api.wizard.post(
+        f"{url}/decisions", json={"turn": 1, "action": "offer_more"}
+    ).json()
+    assert label == {
+        "turn": 1,
+        "action": body["action"],
+        "executed": False,
+        "source": "policy",
+        "label": "offer_more",
+    }
+    turn = trained_api.wizard.get(url).json()["turns"][0]
+    assert turn["act"] == body["action"] and turn["label"] == "offer_more"
+
+
+def test_dagger_turns_follow_the_stored_beta_coin(
+    trained_api: Api, retrained: dict[str, object]
+) -> None:
+    dialog_id, results = run_dialog(
+        trained_api.robot, trained_api.wizard, "robot-1", mode="dagger", beta=0.5, end_at=12, seed=3
+    )
+    turns = trained_api.wizard.get(f"/api/v1/dialogs/{dialog_id}").json()["turns"]
+    for turn in turns:
+        teacher = turn["beta_coin"] < 0.5
+        assert turn["teacher_turn"] is teacher
+        assert turn["source"] == ("wizard" if teacher else "policy")
+        assert turn["label"] is not None  # the scripted wizard labelled every turn
+        if teacher:
+            assert turn["act"] == turn["label"]
+    assert {t["source"] for t in turns} == {"wizard", "policy"}
