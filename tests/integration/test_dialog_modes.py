@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterator
 
 import pytest
@@ -67,7 +68,7 @@ def test_suggestions_come_from_the_new_policy(
     ranking = suggestion["ranking"]
     assert ranking[0]["action"] == suggestion["action"]
     assert ranking[0]["p"] == pytest.approx(suggestion["confidence"])
-    assert all(a["p"] >= b["p"] for a, b in zip(ranking, ranking[1:], strict=False))
+    assert all(a["p"] >= b["p"] for a, b in itertools.pairwise(ranking))
     # The wizard demonstrated "present" at turn 1 every time.
     assert suggestion["action"] == "present"
 
@@ -102,7 +103,7 @@ def test_autonomous_dialog_is_decided_by_the_policy(
 def test_dagger_turns_follow_the_stored_beta_coin(
     trained_api: Api, retrained: dict[str, object]
 ) -> None:
-    dialog_id, results = run_dialog(
+    dialog_id, _results = run_dialog(
         trained_api.robot, trained_api.wizard, "robot-1", mode="dagger", beta=0.5, end_at=12, seed=3
     )
     turns = trained_api.wizard.get(f"/api/v1/dialogs/{dialog_id}").json()["turns"]
