@@ -68,6 +68,13 @@ def _session(settings: Settings) -> Iterator[Session]:
 def serve(
     host: Annotated[str, typer.Option(help="Interface to bind.")] = "127.0.0.1",
     port: Annotated[int, typer.Option(help="TCP port.")] = 8000,
+    scheduler: Annotated[
+        bool,
+        typer.Option(
+            "--scheduler/--no-scheduler",
+            help="Run the retrain scheduler in this process (off when a worker retrains).",
+        ),
+    ] = True,
 ) -> None:
     """Apply migrations, seed the admin and model 1, and serve the API and the console."""
     import uvicorn
@@ -77,6 +84,8 @@ def serve(
     from ozmimic.seed import ensure_admin
 
     settings = _settings()
+    if not scheduler:
+        settings = settings.model_copy(update={"scheduler": False})
     configure_logging(settings.log_level, settings.log_format)
     if not _is_loopback(host) and not settings.admin_password:
         console.print(
@@ -249,18 +258,34 @@ def model_list() -> None:
     """List model versions with their headline metrics."""
     from ozmimic.models_registry import service
 
-    table = Table("id", "active", "source", "parent", "policy", "dialogs", "accuracy", "created")
+    table = Table(
+        "id",
+        "active",
+        "source",
+        "trigger",
+        "parent",
+        "policy",
+        "dialogs",
+        "accuracy",
+        "held-out",
+        "gate",
+        "created",
+    )
     with _runtime() as runtime, runtime.read_sessionmaker() as session:
         for v in service.list_versions(session):
             accuracy = v.metrics.get("accuracy")
+            held_out = v.metrics.get("held_out_accuracy")
             table.add_row(
                 str(v.id),
                 "*" if v.active else "",
                 v.source,
+                v.trigger or "",
                 str(v.parent_id or ""),
                 "yes" if v.has_policy else "",
                 str(v.n_dialogs),
                 f"{accuracy:.3f}" if isinstance(accuracy, float) else "",
+                f"{held_out:.3f}" if isinstance(held_out, float) else "",
+                str((v.gate or {}).get("decision", "")),
                 str(v.created_at),
             )
     Console().print(table)
@@ -309,33 +334,49 @@ def model_export(
 @model_app.command("retrain")
 def model_retrain(
     horizon: Annotated[int | None, typer.Option(help="Use the last H ended dialogs.")] = None,
-    activate: Annotated[bool, typer.Option(help="Activate the new version.")] = True,
+    activate: Annotated[
+        bool, typer.Option(help="Activate the new version if it passes the held-out gate.")
+    ] = True,
 ) -> None:
-    """EM + policy on the recorded dialogs; stores (and activates) a new version."""
-    from ozmimic.errors import ServiceError
-    from ozmimic.models_registry import service
+    """EM + policy on the last H ended dialogs; stores a new version and activates it unless
+    it regresses on the held-out teacher dialogs."""
+    from ozmimic.retraining import RetrainJob, RetrainRunner
 
     with _runtime() as runtime:
-        try:
-            with service.retrain_lock(runtime):
-                base_id, result, seconds, n = service.run_retrain(runtime, horizon)
-                with runtime.sessionmaker.begin() as session:
-                    info = service.store_retrained(
-                        session,
-                        runtime,
-                        base_id,
-                        result,
-                        n,
-                        "cli",
-                        activate,
-                    )
-        except ServiceError as error:
-            console.print(f"[red]{error.message}[/red]")
-            raise typer.Exit(1) from error
+        runner = RetrainRunner(runtime.settings, runtime.engine, runtime.domain)
+        outcome = runner.run(
+            RetrainJob(trigger="cli", actor="cli", horizon=horizon, activate=activate)
+        )
+    if outcome.version_id is None:
+        console.print(f"[red]no version stored ({outcome.status}):[/red] {outcome.reason}")
+        raise typer.Exit(1)
+    accuracy = outcome.metrics.get("held_out_accuracy")
     console.print(
-        f"version {info.id} from {n} dialogs in {seconds:.1f} s"
-        f" (accuracy {info.metrics.get('accuracy')}){', active' if activate else ''}"
+        f"version {outcome.version_id} {outcome.status} from {outcome.n_dialogs} dialogs in "
+        f"{outcome.seconds:.1f} s (held-out accuracy {accuracy}): {outcome.reason}"
     )
+
+
+@app.command()
+def worker() -> None:
+    """Run the retrain scheduler only (no HTTP): after every E dialogs and/or N minutes."""
+    import signal
+    import threading
+
+    from ozmimic.background import run_worker
+    from ozmimic.ops.logging import configure_logging
+
+    settings = _settings()
+    configure_logging(settings.log_level, settings.log_format)
+    stop = threading.Event()
+    for signum in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(signum, lambda *_: stop.set())
+    with _runtime() as runtime:
+        console.print(
+            f"worker: retrain every {settings.retrain_every_dialogs or '-'} dialogs / "
+            f"{settings.retrain_interval_minutes or '-'} min, H = {settings.retrain_horizon}"
+        )
+        run_worker(runtime, stop)
 
 
 @app.command()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Path
+from fastapi import APIRouter, Path, Request
 from starlette.concurrency import run_in_threadpool
 
 from ozmimic.auth.deps import Admins, People
@@ -53,21 +53,21 @@ def activate_model(
 
 @router.post("/retrain", operation_id="retrainModel", response_model=RetrainResponse)
 async def retrain_model(
-    principal: Admins, runtime: RuntimeDep, body: RetrainRequest | None = None
+    principal: Admins, runtime: RuntimeDep, request: Request, body: RetrainRequest | None = None
 ) -> RetrainResponse:
-    """EM + policy on the last H ended dialogs; returns once stored (and active) (admin)."""
+    """EM + policy on the last H ended dialogs, gated on held-out teacher data; returns once
+    stored (and, if it passed the gate, active). 409 when busy or short of data (admin)."""
+    from ozmimic.retraining import RetrainJob
+
     body = body or RetrainRequest()
-
-    def work() -> RetrainResponse:
-        with service.retrain_lock(runtime):
-            base_id, result, seconds, n_dialogs = service.run_retrain(
-                runtime, body.horizon, body.learn_model
-            )
-            # The write is a short transaction of its own, after the long computation.
-            with runtime.sessionmaker.begin() as session:
-                info = service.store_retrained(
-                    session, runtime, base_id, result, n_dialogs, principal.label, body.activate
-                )
-        return RetrainResponse(version=info, activated=body.activate, seconds=seconds)
-
-    return await run_in_threadpool(work)
+    executor = request.app.state.background.executor
+    job = RetrainJob(
+        trigger=f"api:{principal.label}",
+        actor=principal.label,
+        horizon=body.horizon,
+        learn_model=body.learn_model,
+        activate=body.activate,
+    )
+    # The retrain runs in the retrain process (or a worker thread), never on this loop.
+    outcome = await run_in_threadpool(executor.run, job)
+    return await run_in_threadpool(service.retrain_response, runtime, outcome)

@@ -20,6 +20,21 @@ class ModelVersionInfo(BaseModel):
     note: str | None
     created_by: str
     created_at: datetime
+    trigger: str | None = Field(
+        default=None, description="What started the retrain: dialogs:E, interval:N, api:…, cli"
+    )
+    data_window: list[int] | None = Field(
+        default=None, description="Ids of the ended dialogs it was learned from, oldest first"
+    )
+    timings: dict[str, float] | None = Field(default=None, description="Seconds per stage")
+    gate: dict[str, Any] | None = Field(
+        default=None,
+        description="Held-out teacher-data gate: decision, reason, candidate/active accuracy",
+    )
+    iteration: int | None = Field(default=None, description="Retrain iteration i")
+    dagger_beta: float | None = Field(
+        default=None, description="β of dagger dialogs opened without one under this version"
+    )
 
 
 class TabularCpdInfo(BaseModel):
@@ -66,3 +81,4 @@ class RetrainResponse(BaseModel):
     version: ModelVersionInfo
     activated: bool
     seconds: float
+    reason: str = Field(default="", description="Why it was (not) activated")

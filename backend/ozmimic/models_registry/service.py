@@ -2,17 +2,12 @@
 
 from __future__ import annotations
 
-import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from typing import Any
 
-from sqlalchemy import text
 from sqlalchemy.orm import Session
 
 from ozmimic.auth.repository import AuditRepository
 from ozmimic.db.session import on_commit
-from ozmimic.dialogs.repository import DialogRepository
 from ozmimic.domain import Domain
 from ozmimic.errors import Conflict, NotFound
 from ozmimic.models import Dialog, ModelVersion, Turn
@@ -22,12 +17,10 @@ from ozmimic.models_registry.schemas import (
     ModelExport,
     ModelVersionInfo,
     PolicySummary,
+    RetrainResponse,
     TabularCpdInfo,
 )
-from ozmimic.ops.metrics import observe_retrain
 from ozmimic.runtime import Runtime
-
-RETRAIN_ADVISORY_LOCK = 0x6F7A6D69  # "ozmi": one retrain at a time across replicas
 
 
 def ensure_handcrafted_model(session: Session, domain: Domain) -> bool:
@@ -66,6 +59,12 @@ def version_info(version: ModelVersion, active_id: int | None) -> ModelVersionIn
         note=version.note,
         created_by=version.created_by,
         created_at=version.created_at,
+        trigger=version.trigger,
+        data_window=version.data_window,
+        timings=version.timings,
+        gate=version.gate,
+        iteration=version.iteration,
+        dagger_beta=version.dagger_beta,
     )
 
 
@@ -164,100 +163,20 @@ def labeled_dialogs(dialogs: list[Dialog], turns: list[Turn]) -> list[Any]:
     return result
 
 
-@contextmanager
-def retrain_lock(runtime: Runtime) -> Iterator[None]:
-    """One retrain per process, and on PostgreSQL one across replicas (advisory lock)."""
-    if not runtime.retrain_lock.acquire(blocking=False):
-        raise Conflict("a retrain is already running; wait for it to finish")
-    try:
-        if runtime.engine.dialect.name == "postgresql":
-            with runtime.engine.connect() as connection:
-                got = connection.scalar(
-                    text("SELECT pg_try_advisory_lock(:key)"), {"key": RETRAIN_ADVISORY_LOCK}
-                )
-                connection.commit()
-                if not got:
-                    raise Conflict("another replica is retraining; wait for it to finish")
-                try:
-                    yield
-                finally:
-                    connection.execute(
-                        text("SELECT pg_advisory_unlock(:key)"), {"key": RETRAIN_ADVISORY_LOCK}
-                    )
-                    connection.commit()
-        else:
-            yield
-    finally:
-        runtime.retrain_lock.release()
+def retrain_response(runtime: Runtime, outcome: Any) -> RetrainResponse:
+    """A finished retrain (``ozmimic.retraining.RetrainOutcome``) as the API answers it.
 
-
-def run_retrain(
-    runtime: Runtime, horizon: int | None, learn_model: bool = True
-) -> tuple[int, Any, float, int]:
-    """Train outside any write transaction; returns (base id, result, seconds, n dialogs).
-
-    Stored turns are only read: retraining never alters recorded data.
+    The retrain itself runs in ``ozmimic.retraining`` (lock, window, gate, one-transaction
+    store); a retrain that stored nothing is a 409 naming why.
     """
-    from ozmimic.learning.retrain import NotEnoughDataError, RetrainConfig, retrain
-
-    horizon = horizon or runtime.settings.retrain_horizon
-    started = time.perf_counter()
+    if outcome.version_id is None:
+        raise Conflict(outcome.reason, status=outcome.status)
     with runtime.read_sessionmaker() as session:
-        loaded = runtime.models.get(session)
-        repository = DialogRepository(session)
-        dialogs = repository.last_ended(horizon)
-        turns = repository.turns_of([d.id for d in dialogs])
-        data = labeled_dialogs(dialogs, turns)
-    if not data:
-        raise Conflict("no ended dialog with observed turns to learn from yet")
-    outcome = "error"
-    try:
-        result = retrain(
-            data, loaded.model, RetrainConfig(horizon=horizon, learn_model=learn_model)
-        )
-        outcome = "ok"
-    except NotEnoughDataError as error:
-        outcome = "not_enough_data"
-        raise Conflict(f"not enough labeled turns to train a policy: {error}") from error
-    finally:
-        observe_retrain(time.perf_counter() - started, outcome)
-    return loaded.version_id, result, time.perf_counter() - started, len(data)
-
-
-def store_retrained(
-    session: Session,
-    runtime: Runtime,
-    base_id: int,
-    result: Any,
-    n_dialogs: int,
-    actor: str,
-    activate_it: bool,
-) -> ModelVersionInfo:
-    versions = ModelVersionRepository(session)
-    version = versions.add(
-        ModelVersion(
-            domain=runtime.domain.name,
-            source="retrain",
-            parent_id=base_id,
-            theta=result.model.to_dict(),
-            policy=result.policy.to_dict(),
-            metrics=_json_safe(result.metrics),
-            n_dialogs=n_dialogs,
-            note=None,
-            created_by=actor,
-        )
+        row = _get(session, outcome.version_id)
+        info = version_info(row, ModelVersionRepository(session).active_id())
+    return RetrainResponse(
+        version=info,
+        activated=outcome.status == "activated",
+        seconds=outcome.seconds,
+        reason=outcome.reason,
     )
-    AuditRepository(session).record(actor, "model.retrain", f"model:{version.id}", base=base_id)
-    if activate_it:
-        return activate(session, runtime, version.id, actor)
-    return version_info(version, versions.active_id())
-
-
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    if hasattr(value, "item"):
-        return value.item()
-    return value

@@ -12,6 +12,7 @@ import logging
 import multiprocessing
 import os
 import threading
+import time
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -85,6 +86,15 @@ class RetrainExecutor:
         future.add_done_callback(lambda f: f.exception())
 
     def run(self, job: RetrainJob) -> RetrainOutcome:
+        from ozmimic.ops.metrics import observe_retrain
+
+        started = time.perf_counter()
+        outcome = self._run(job)
+        if outcome.status != "skipped":
+            observe_retrain(time.perf_counter() - started, outcome.status)
+        return outcome
+
+    def _run(self, job: RetrainJob) -> RetrainOutcome:
         if self._closed:
             return RetrainOutcome("skipped", "the service is shutting down")
         if self.mode == "thread":

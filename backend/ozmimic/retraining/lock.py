@@ -18,7 +18,7 @@ from typing import IO
 from sqlalchemy import Connection, Engine, text
 from sqlalchemy.engine import make_url
 
-RETRAIN_ADVISORY_LOCK = 0x6F7A6D69  # "ozmi": the same key as models_registry.service
+RETRAIN_ADVISORY_LOCK = 0x6F7A6D69  # "ozmi"
 
 # Threads of one process share a file descriptor table: flock would not exclude them.
 _PROCESS_LOCK = threading.Lock()
