@@ -371,7 +371,8 @@ export interface paths {
         put?: never;
         /**
          * Retrain Model
-         * @description EM + policy on the last H ended dialogs; returns once stored (and active) (admin).
+         * @description EM + policy on the last H ended dialogs, gated on held-out teacher data; returns once
+         *     stored (and, if it passed the gate, active). 409 when busy or short of data (admin).
          */
         post: operations["retrainModel"];
         delete?: never;
@@ -1307,6 +1308,11 @@ export interface components {
              * @description The robot's name
              */
             robot: string;
+            /**
+             * Seed
+             * @description Seed of the dagger β coins (default random)
+             */
+            seed?: number | null;
         };
         /** DialogDetail */
         DialogDetail: {
@@ -1630,12 +1636,34 @@ export interface components {
             created_at: string;
             /** Created By */
             created_by: string;
+            /**
+             * Dagger Beta
+             * @description β of dagger dialogs opened without one under this version
+             */
+            dagger_beta?: number | null;
+            /**
+             * Data Window
+             * @description Ids of the ended dialogs it was learned from, oldest first
+             */
+            data_window?: number[] | null;
             /** Domain */
             domain: string;
+            /**
+             * Gate
+             * @description Held-out teacher-data gate: decision, reason, candidate/active accuracy
+             */
+            gate?: {
+                [key: string]: unknown;
+            } | null;
             /** Has Policy */
             has_policy: boolean;
             /** Id */
             id: number;
+            /**
+             * Iteration
+             * @description Retrain iteration i
+             */
+            iteration?: number | null;
             /** Metrics */
             metrics: {
                 [key: string]: unknown;
@@ -1651,6 +1679,18 @@ export interface components {
              * @description handcrafted | retrain | import
              */
             source: string;
+            /**
+             * Timings
+             * @description Seconds per stage
+             */
+            timings?: {
+                [key: string]: number;
+            } | null;
+            /**
+             * Trigger
+             * @description What started the retrain: dialogs:E, interval:N, api:…, cli
+             */
+            trigger?: string | null;
         };
         /** NextAction */
         NextAction: {
@@ -1974,6 +2014,12 @@ export interface components {
         RetrainResponse: {
             /** Activated */
             activated: boolean;
+            /**
+             * Reason
+             * @description Why it was (not) activated
+             * @default
+             */
+            reason?: string;
             /** Seconds */
             seconds: number;
             version: components["schemas"]["ModelVersionInfo"];
