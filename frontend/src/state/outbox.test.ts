@@ -89,6 +89,24 @@ describe("DecisionOutbox", () => {
     expect(service.applied.map((d) => [d.key, d.action])).toEqual([[entry.key, "end"]]);
   });
 
+  it("two consoles on one storage keep each other's unsent decisions", async () => {
+    const store = new MemoryStore();
+    const service = new DecisionService();
+    service.online = false;
+    const tabA = new DecisionOutbox(store, service.send);
+    const tabB = new DecisionOutbox(store, service.send);
+    const a = tabA.submit(request(1, "present"));
+    const b = tabB.submit({ ...request(1, "end"), dialogId: "d2" });
+    await Promise.all([tabA.flush(), tabB.flush()]);
+    const stored = (JSON.parse(store.getItem("ozmimic.outbox.v1") ?? "[]") as QueuedDecision[]).map((d) => d.key);
+    expect(stored.sort()).toEqual([a.key, b.key].sort());
+
+    service.online = true;
+    await tabA.flush();
+    const after = (JSON.parse(store.getItem("ozmimic.outbox.v1") ?? "[]") as QueuedDecision[]).map((d) => d.key);
+    expect(after).toEqual([b.key]);
+  });
+
   it("drops a decision the service rejects for good and reports why", async () => {
     const outcomes: SendOutcome[] = [];
     const outbox = new DecisionOutbox(new MemoryStore(), async () => ({

@@ -62,6 +62,10 @@ export class MemoryStore implements KeyValueStore {
 /** A persistent FIFO of decisions, sent one at a time in click order. */
 export class DecisionOutbox {
   private queue: QueuedDecision[];
+  /** Keys this outbox settled; another tab's save must not bring them back. */
+  private readonly settled = new Set<string>();
+  /** Keys this outbox has held: if one is gone from our queue, it was settled here. */
+  private readonly known = new Set<string>();
   private flushing: Promise<void> | null = null;
   private readonly listeners = new Set<OutboxListener>();
 
@@ -131,6 +135,7 @@ export class DecisionOutbox {
       }
       if (outcome.kind !== "offline") {
         this.queue = this.queue.filter((d) => d.key !== head.key);
+        this.settled.add(head.key);
         this.save();
       }
       this.emit(head.key, outcome);
@@ -158,7 +163,12 @@ export class DecisionOutbox {
     }
   }
 
+  /** Write our queue, keeping entries another console tab stored meanwhile (one storage
+   * per browser): a second tab must not erase this tab's unsent decisions, or vice versa. */
   private save(): void {
-    this.store.setItem(this.storageKey, JSON.stringify(this.queue));
+    const mine = new Set(this.queue.map((d) => d.key));
+    const others = this.load().filter((d) => !mine.has(d.key) && !this.settled.has(d.key) && !this.known.has(d.key));
+    for (const d of this.queue) this.known.add(d.key);
+    this.store.setItem(this.storageKey, JSON.stringify([...others, ...this.queue]));
   }
 }
