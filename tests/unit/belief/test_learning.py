@@ -10,7 +10,7 @@ from pgmpy.inference import VariableElimination
 from tests.unit.belief.belief_helpers import reference_likelihood
 from tests.unit.belief.test_unrolled import unrolled_network
 
-from ozmimic.belief import BeliefTracker, DialogModel, Evidence
+from ozmimic.belief import BeliefTracker, DialogModel, Evidence, ImpossibleEvidenceError
 from ozmimic.belief.learning import DialogRecord, ParameterLearner, log_likelihood
 from ozmimic.belief.sampling import sample_dialogs
 
@@ -206,10 +206,19 @@ def test_dialogs_of_different_lengths(training, model) -> None:
     assert together == pytest.approx(alone, rel=1e-12)
 
 
+def test_impossible_evidence_in_training_data(museum, model) -> None:
+    u_more = model.cpds["u_more"].copy()
+    u_more[0] = [[0.9, 0.0, 0.1], [0.99, 0.0, 0.01]]
+    strict = model.with_cpds({"o_more": np.eye(3), "u_more": u_more})
+    data = [DialogRecord(["offer_more", "present"], [Evidence(o_more="more")] * 2)]
+    with pytest.raises(ImpossibleEvidenceError, match="dialog 0, turn 2"):
+        ParameterLearner().fit(data, strict)
+
+
 def test_expected_counts_equal_smoothed_pgmpy_marginals(museum, model) -> None:
     """One E-step on a 3-turn dialog equals Σ_t P(family_t | all evidence) from pgmpy."""
     from ozmimic.belief.compiled import CompiledSlice
-    from ozmimic.belief.learning import _Batch, _Structure, expected_counts
+    from ozmimic.belief.factored import FactoredBatch, FactoredSlice, factored_expected_counts
 
     acts = ["present", "offer_more", "present"]
     evidence = [
@@ -217,9 +226,10 @@ def test_expected_counts_equal_smoothed_pgmpy_marginals(museum, model) -> None:
         Evidence(user_act="negate"),
         Evidence(attention=False),
     ]
-    structure = _Structure(CompiledSlice(model))
-    batch = _Batch(structure.compiled, [DialogRecord(acts, evidence)])
-    _, counts = expected_counts(structure, structure.transition(model), batch)
+    factored = FactoredSlice(CompiledSlice(model))
+    assert len(factored.chains) == 2  # the interest chain and the question chain
+    batch = FactoredBatch(factored, [DialogRecord(acts, evidence)])
+    _, counts = factored_expected_counts(factored, factored.transitions(model), batch)
 
     lambdas = [
         reference_likelihood(museum, ev, act) for act, ev in zip(acts, evidence, strict=True)
