@@ -8,7 +8,7 @@ from datetime import datetime
 from typing import Any
 
 from sqlalchemy import and_, delete, exists, func, or_, select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer
 
 from ozmimic.models import AnnotationEvent, Dialog, DialogNote, DialogTag, Turn
 
@@ -125,7 +125,8 @@ class ReviewRepository:
 
     # ---- one dialog ------------------------------------------------------------------------
     def dialog(self, dialog_id: int, *, lock: bool = False) -> Dialog | None:
-        query = select(Dialog).where(Dialog.id == dialog_id)
+        # The filter state is only needed by the turn loop; it loads on access if ever used.
+        query = select(Dialog).where(Dialog.id == dialog_id).options(defer(Dialog.belief))
         if lock:
             query = query.with_for_update()
         return self.session.scalar(query)
@@ -137,7 +138,13 @@ class ReviewRepository:
         return list(self.session.scalars(query))
 
     def turns(self, dialog_id: int) -> list[Turn]:
-        query = select(Turn).where(Turn.dialog_id == dialog_id).order_by(Turn.turn)
+        """A dialog's turns for replay: without φ and the filter state (the bulk of a row)."""
+        query = (
+            select(Turn)
+            .where(Turn.dialog_id == dialog_id)
+            .order_by(Turn.turn)
+            .options(defer(Turn.features), defer(Turn.belief_state))
+        )
         return list(self.session.scalars(query))
 
     def turns_of(self, dialog_ids: Sequence[int]) -> list[Turn]:

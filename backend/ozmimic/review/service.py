@@ -7,6 +7,8 @@ overwritten without a trace. Services only flush: the request's session commits.
 
 from __future__ import annotations
 
+import threading
+import weakref
 from collections import defaultdict
 from typing import Any
 
@@ -42,6 +44,28 @@ def model_for(session: Session, runtime: Runtime, version_id: int | None) -> Loa
     if version_id is None:
         return runtime.models.get(session)
     return runtime.models.version(session, version_id)
+
+
+# b_0 of each version, per running app (θ of a version never changes once stored).
+_INITIAL_BELIEFS: weakref.WeakKeyDictionary[Any, dict[int, Any]] = weakref.WeakKeyDictionary()
+_INITIAL_LOCK = threading.Lock()
+
+
+def initial_belief(session: Session, runtime: Runtime, version_id: int | None) -> Any:
+    """Marginals of b_0 under a version, cached: building a tracker costs milliseconds."""
+    loaded = None
+    if version_id is None:
+        loaded = runtime.models.get(session)
+        version_id = loaded.version_id
+    with _INITIAL_LOCK:
+        cached = _INITIAL_BELIEFS.setdefault(runtime.models, {}).get(version_id)
+    if cached is not None:
+        return cached
+    loaded = loaded or model_for(session, runtime, version_id)
+    marginals = loaded.tracker.posterior(loaded.tracker.initial_state()).marginals
+    with _INITIAL_LOCK:
+        _INITIAL_BELIEFS[runtime.models][version_id] = marginals
+    return marginals
 
 
 def event_out(event: AnnotationEvent) -> AnnotationEventOut:
@@ -149,8 +173,7 @@ class ReviewService:
         changes: dict[int | None, int] = defaultdict(int)
         for event in self.repo.events([dialog.id]):
             changes[event.turn] += 1
-        loaded = model_for(self.session, self.runtime, dialog.model_version_id)
-        initial = loaded.tracker.posterior(loaded.tracker.initial_state()).marginals
+        initial = initial_belief(self.session, self.runtime, dialog.model_version_id)
         notes = [
             NoteOut(id=n.id, turn=n.turn, body=n.body, author=n.author, created_at=n.created_at)
             for n in self.repo.notes([dialog.id])

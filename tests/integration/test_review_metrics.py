@@ -1,0 +1,178 @@
+"""Counterfactual suggestions and the dashboard's figures, against scikit-learn and the
+science packages computed independently in the test."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+from sklearn.metrics import confusion_matrix, precision_recall_fscore_support
+from tests.fixtures.app import Api
+from tests.integration.review_helpers import REVIEW, record_dialogs, refiltered, researcher, retrain
+
+from ozmimic.belief import DialogModel
+from ozmimic.domain import load_domain
+from ozmimic.policy import ImitationPolicy, get_teacher
+
+
+@pytest.fixture
+def trained(api: Api) -> Iterator[tuple[Api, list[int], dict[str, Any]]]:
+    """Six wizard dialogs and version 2 retrained on them (θ by EM and a policy)."""
+    ids = record_dialogs(api, 6)
+    version = retrain(api)["version"]
+    assert version["id"] == 2 and version["has_policy"]
+    yield api, ids, api.admin.get("/api/v1/models/2/export").json()
+
+
+def _labeled_examples(
+    api: Api, ids: list[int], theta: dict[str, Any]
+) -> tuple[list[np.ndarray], list[str]]:
+    features, labels = [], []
+    for dialog_id in ids:
+        turns = researcher(api).get(f"{REVIEW}/dialogs/{dialog_id}").json()["turns"]
+        posteriors = refiltered(theta, turns)
+        for turn, before in zip(turns, posteriors, strict=False):
+            if turn["label"] is not None and not turn["excluded"]:
+                features.append(before.features)
+                labels.append(turn["label"])
+    return features, labels
+
+
+def test_counterfactual_of_a_scripted_teacher_follows_its_rules_on_refiltered_beliefs(
+    trained: tuple[Api, list[int], dict[str, Any]],
+) -> None:
+    api, ids, _ = trained
+    body = researcher(api).get(
+        f"{REVIEW}/dialogs/{ids[0]}/counterfactual", params={"teacher": "strict", "version": 1}
+    )
+    assert body.status_code == 200, body.text
+    result = body.json()
+    turns = researcher(api).get(f"{REVIEW}/dialogs/{ids[0]}").json()["turns"]
+    theta = api.admin.get("/api/v1/models/1/export").json()["theta"]
+    posteriors = refiltered(theta, turns)
+    teacher = get_teacher("strict")
+    assert result["source"] == "teacher:strict" and len(result["turns"]) == len(turns)
+    for row, turn, before in zip(result["turns"], turns, posteriors, strict=False):
+        assert row["recorded_act"] == turn["act"]
+        assert row["action"] == teacher.decide(before, before.act)
+    # Under the θ the dialog ran with, b_{t-1} is the belief recorded at turn t-1.
+    for row, previous in zip(result["turns"][1:], turns, strict=False):
+        for variable in ("g_more", "g_quest", "u_more"):
+            for state, p in previous["belief"][variable].items():
+                assert abs(row["belief"][variable][state] - p) < 1e-9
+
+
+def test_counterfactual_of_a_model_version_ranks_with_its_policy_on_its_theta(
+    trained: tuple[Api, list[int], dict[str, Any]],
+) -> None:
+    api, ids, export = trained
+    result = (
+        researcher(api)
+        .get(f"{REVIEW}/dialogs/{ids[1]}/counterfactual", params={"version": 2})
+        .json()
+    )
+    assert result["source"] == "model:2"
+    policy = ImitationPolicy.from_dict(export["policy"])
+    turns = researcher(api).get(f"{REVIEW}/dialogs/{ids[1]}").json()["turns"]
+    for row, before in zip(result["turns"], refiltered(export["theta"], turns), strict=False):
+        ranked = policy.rank(before.features, k=3)
+        assert row["action"] == ranked[0][0]
+        assert abs(row["confidence"] - ranked[0][1]) < 1e-9
+        assert [r["action"] for r in row["ranking"]] == [a for a, _ in ranked]
+    # Version 1 has no policy: asking for its suggestions is a conflict, not an invention.
+    no_policy = researcher(api).get(
+        f"{REVIEW}/dialogs/{ids[1]}/counterfactual", params={"version": 1}
+    )
+    assert no_policy.status_code == 409
+    unknown = researcher(api).get(
+        f"{REVIEW}/dialogs/{ids[1]}/counterfactual", params={"teacher": "lazy"}
+    )
+    assert unknown.status_code == 422 and unknown.json()["field"] == "teacher"
+
+
+def test_version_metrics_equal_sklearn_on_the_same_turns(
+    trained: tuple[Api, list[int], dict[str, Any]],
+) -> None:
+    api, ids, export = trained
+    # A reviewer's correction must show up in the figures.
+    researcher(api).put(f"{REVIEW}/dialogs/{ids[2]}/turns/1/label", json={"label": "ask_repeat"})
+    body = researcher(api).get(f"{REVIEW}/metrics/versions/2")
+    assert body.status_code == 200, body.text
+    metrics = body.json()
+    features, truth = _labeled_examples(api, ids, export["theta"])
+    predicted = list(ImitationPolicy.from_dict(export["policy"]).predict(np.vstack(features)))
+    labels = metrics["labels"]
+    assert set(labels) == set(truth) | set(predicted)
+    assert metrics["n_turns"] == len(truth) and metrics["n_dialogs"] == len(ids)
+    precision, recall, _, support = precision_recall_fscore_support(
+        truth, predicted, labels=labels, zero_division=0
+    )
+    for i, act in enumerate(labels):
+        assert metrics["per_act"][act]["precision"] == pytest.approx(precision[i], abs=1e-12)
+        assert metrics["per_act"][act]["recall"] == pytest.approx(recall[i], abs=1e-12)
+        assert metrics["per_act"][act]["support"] == support[i]
+    assert metrics["confusion_matrix"] == confusion_matrix(truth, predicted, labels=labels).tolist()
+    assert metrics["accuracy"] == pytest.approx(np.mean(np.array(truth) == np.array(predicted)))
+    assert "cv" in metrics["stored"]
+    assert researcher(api).get(f"{REVIEW}/metrics/versions/1").status_code == 409
+
+
+def test_parameter_history_lists_every_learnable_entry_of_every_version(
+    trained: tuple[Api, list[int], dict[str, Any]],
+) -> None:
+    api, _, export = trained
+    history = (
+        researcher(api).get(f"{REVIEW}/metrics/parameters", params={"variable": ["g_more"]}).json()
+    )
+    assert history["versions"] == [1, 2]
+    domain = load_domain("museum")
+    [cpd] = [
+        c
+        for c in DialogModel.from_dict(export["theta"], domain).tabular_cpds()
+        if c["variable"] == "g_more"
+    ]
+    values = np.asarray(cpd["values"]).ravel()
+    assert len(history["series"]) == values.size
+    assert {s["variable"] for s in history["series"]} == {"g_more"}
+    got = np.asarray([s["values"][1] for s in history["series"]])
+    assert np.allclose(got, values, atol=1e-12)
+    handcrafted = DialogModel.from_domain(domain).tabular_cpds()
+    [cpd0] = [c for c in handcrafted if c["variable"] == "g_more"]
+    assert np.allclose([s["values"][0] for s in history["series"]], np.ravel(cpd0["values"]))
+    named = {s["name"] for s in history["series"]}
+    assert any(name.startswith("P(g_more=true | ") for name in named)
+
+
+def test_accuracy_on_subsets_and_intervention_rate(
+    trained: tuple[Api, list[int], dict[str, Any]],
+) -> None:
+    api, ids, export = trained
+    reviewer = researcher(api)
+    for dialog_id in ids[:3]:
+        reviewer.post(f"{REVIEW}/dialogs/{dialog_id}/tags", json={"tag": "gt:a"})
+    reviewer.post(f"{REVIEW}/dialogs/{ids[3]}/tags", json={"tag": "gt:b"})
+    body = reviewer.get(f"{REVIEW}/metrics/accuracy", params={"subset": ["gt:a", "gt:b"]})
+    assert body.status_code == 200, body.text
+    result = body.json()
+    assert result["versions"] == [2]
+    policy = ImitationPolicy.from_dict(export["policy"])
+    for subset, members in (("gt:a", ids[:3]), ("gt:b", ids[3:4])):
+        features, truth = _labeled_examples(api, members, export["theta"])
+        expected = float(np.mean(policy.predict(np.vstack(features)) == np.array(truth)))
+        [row] = [s for s in result["subsets"] if s["subset"] == subset]
+        assert row["n_dialogs"] == len(members)
+        assert row["accuracy"][0] == pytest.approx(expected)
+
+    # Now a dialog with suggestions (version 2 is active): the wizard overrides some.
+    [later] = record_dialogs(api, 1)
+    turns = reviewer.get(f"{REVIEW}/dialogs/{later}").json()["turns"]
+    suggested = [t for t in turns if t["suggestion"] is not None]
+    overrides = [t for t in suggested if t["label"] != t["suggestion"]["action"]]
+    assert suggested
+    points = reviewer.get(f"{REVIEW}/metrics/interventions", params={"bucket": 3}).json()["points"]
+    assert [p["last_dialog_id"] for p in points] == [ids[2], ids[5], later]
+    assert points[0]["suggested_turns"] == 0 and points[0]["rate"] is None
+    assert points[-1]["suggested_turns"] == len(suggested)
+    assert points[-1]["overrides"] == len(overrides)
