@@ -19,11 +19,8 @@ from ozmimic.demo.schemas import DemoVisitorCreate, DemoVisitorOut
 from ozmimic.sim.recognizer import Recognizer
 from ozmimic.sim.users import make_user
 
-# How the robot waits for its next act. A plain poll (wait=0) every POLL_INTERVAL seconds,
-# not a long-poll: on SQLite a long-poll request keeps its authentication transaction (and
-# so the write lock) open while it waits, which would stall the wizard's clicks.
-POLL_SECONDS = 0
-POLL_INTERVAL_SECONDS = 0.1
+# Long-poll window of one next-action request; the thread re-polls until it is told to stop.
+POLL_SECONDS = 20
 # A demo nobody attends to must not live for ever (and keep its robot token valid).
 MAX_IDLE_SECONDS = 15 * 60
 MAX_TURNS = 100
@@ -131,7 +128,6 @@ class DemoRobot:
                 if time.monotonic() - idle_since > MAX_IDLE_SECONDS or self.turns >= MAX_TURNS:
                     http.post(f"{path}/end", json={"reason": "demo_idle"})
                     break
-                self.stop_event.wait(POLL_INTERVAL_SECONDS)
                 continue
             if response.status_code in (404, 409, 410):
                 break  # ended elsewhere (the wizard, an admin)
