@@ -22,9 +22,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "backend")]
 
+import httpx  # noqa: E402
 from playwright.sync_api import sync_playwright  # noqa: E402
 from tests.e2e.conftest import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
-from tests.e2e.helpers import Rest, Robot  # noqa: E402
+from tests.e2e.helpers import Robot  # noqa: E402
 from tests.fixtures.database import fresh_database  # noqa: E402
 from tests.fixtures.live_server import LiveServer  # noqa: E402
 from tests.fixtures.seeding import seed_accounts  # noqa: E402
@@ -63,18 +64,23 @@ def main() -> None:
 
 def run(server: LiveServer) -> None:
     robot = Robot(server.url, server.robot_token, name=server.credentials.robot_name)
-    wizard = Rest(server.url, server.credentials.wizard_token)
+    # A kept-alive connection, as the browser has: the baseline must not pay TCP set-ups.
+    wizard = httpx.Client(
+        base_url=server.url,
+        headers={"Authorization": f"Bearer {server.credentials.wizard_token}"},
+        timeout=30,
+    )
     rest_ms: list[float] = []
     dialog = robot.open_dialog()
     for turn in range(1, ROUNDS + 1):
         poll = TimedPoll(robot, dialog["id"])
         sent = time.monotonic()
-        wizard.ok(
-            "POST",
+        decided = wizard.post(
             f"/api/v1/dialogs/{dialog['id']}/decisions",
             json={"turn": turn, "action": "present"},
             headers={"Idempotency-Key": str(uuid.uuid4())},
         )
+        assert decided.status_code == 200, decided.text
         rest_ms.append((poll.arrival() - sent) * 1000)
         robot.observe(dialog["id"], turn, user_act="silence", attention=True)
 
