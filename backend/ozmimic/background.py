@@ -10,12 +10,15 @@ from __future__ import annotations
 import logging
 import threading
 
+from ozmimic.events.bus import LiveEvent
 from ozmimic.events.relay import PostgresEventRelay
 from ozmimic.models_registry.watcher import ActiveModelWatcher
 from ozmimic.retraining import RetrainExecutor, RetrainRunner, RetrainScheduler
 from ozmimic.runtime import Runtime
 
 log = logging.getLogger("ozmimic")
+
+WAKING_EVENTS = frozenset({"decision", "dialog.ended", "observation"})
 
 
 def build_executor(runtime: Runtime) -> RetrainExecutor:
@@ -39,7 +42,9 @@ class BackgroundServices:
     def start(self) -> BackgroundServices:
         runtime, settings = self.runtime, self.runtime.settings
         if self._want_relay and runtime.engine.dialect.name == "postgresql":
-            self.relay = PostgresEventRelay(settings.database_url, runtime.bus)
+            self.relay = PostgresEventRelay(
+                settings.database_url, runtime.bus, on_remote=self._wake_waiters
+            )
             self.relay.start()
         self.watcher = ActiveModelWatcher(
             runtime.read_sessionmaker,
@@ -52,6 +57,11 @@ class BackgroundServices:
             self.scheduler = RetrainScheduler(settings, runtime.read_sessionmaker, self.executor)
             self.scheduler.start()
         return self
+
+    def _wake_waiters(self, event: LiveEvent) -> None:
+        # A robot long-polling here for an act the wizard decided on another replica.
+        if event.dialog_id is not None and event.type in WAKING_EVENTS:
+            self.runtime.waiters.notify(event.dialog_id)
 
     def stop(self) -> None:
         if self.scheduler is not None:

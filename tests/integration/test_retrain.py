@@ -7,6 +7,8 @@ from collections.abc import Iterator
 
 import pytest
 from sqlalchemy import select
+from tests.fixtures.app import make_settings
+from tests.integration.retrain_helpers import record_dialogs, simulated_dialogs
 from typer.testing import CliRunner
 
 from ozmimic.app import build_runtime
@@ -15,8 +17,6 @@ from ozmimic.models import ActiveModel, ModelVersion
 from ozmimic.models_registry.service import ensure_handcrafted_model
 from ozmimic.retraining import RetrainJob, RetrainLock, RetrainRunner
 from ozmimic.runtime import Runtime
-from tests.fixtures.app import make_settings
-from tests.integration.retrain_helpers import record_dialogs, simulated_dialogs
 
 HOLDOUT_EVERY = 4
 
@@ -116,9 +116,9 @@ def test_any_version_can_be_activated_again_through_api_and_cli(
     runtime: Runtime, database_url: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from fastapi.testclient import TestClient
+    from tests.fixtures.seeding import seed_accounts
 
     from ozmimic.app import create_app
-    from tests.fixtures.seeding import seed_accounts
 
     credentials = seed_accounts(database_url)
     record_dialogs(database_url, simulated_dialogs(20, seed=5))

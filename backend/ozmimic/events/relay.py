@@ -15,6 +15,7 @@ import os
 import queue
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import psycopg
@@ -61,9 +62,16 @@ def decode(text: str) -> tuple[str, LiveEvent]:
 class PostgresEventRelay:
     """Forwards this bus's events to the other replicas and theirs to this bus."""
 
-    def __init__(self, database_url: str, bus: EventBus) -> None:
+    def __init__(
+        self,
+        database_url: str,
+        bus: EventBus,
+        on_remote: Callable[[LiveEvent], None] | None = None,
+    ) -> None:
         self.conninfo = psycopg_conninfo(database_url)
         self.bus = bus
+        # E.g. wake this replica's long-polls when another replica stored a decision.
+        self.on_remote = on_remote
         self.origin = f"{bus.boot}:{os.getpid()}:{id(bus):x}"
         self._outbox: queue.Queue[str | None] = queue.Queue(maxsize=100_000)
         self._stop = threading.Event()
@@ -136,5 +144,8 @@ class PostgresEventRelay:
         except (ValueError, KeyError, TypeError):
             log.warning("event relay: ignored a malformed notification")
             return
-        if origin != self.origin:
-            self.bus.inject(event)
+        if origin == self.origin:
+            return
+        self.bus.inject(event)
+        if self.on_remote is not None:
+            self.on_remote(event)

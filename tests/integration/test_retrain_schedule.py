@@ -1,0 +1,128 @@
+"""The scheduler in a running app: a retrain after every E ended dialogs; a killed retrain."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import psycopg
+import pytest
+from fastapi.testclient import TestClient
+from sqlalchemy.engine import make_url
+from tests.fixtures.app import Api, make_settings
+from tests.fixtures.seeding import seed_accounts
+from tests.integration.helpers import run_dialog
+from tests.integration.retrain_helpers import record_dialogs, simulated_dialogs
+
+from ozmimic.app import create_app
+from ozmimic.retraining import RetrainJob, RetrainLock, RetrainOutcome
+
+E = 3
+
+
+def wait_for(predicate: Any, timeout: float, step: float = 0.1) -> Any:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(step)
+    return predicate()
+
+
+@pytest.fixture
+def scheduled_api(database_url: str) -> Iterator[Api]:
+    credentials = seed_accounts(database_url)
+    settings = make_settings(
+        database_url,
+        retrain_every_dialogs=E,
+        retrain_check_seconds=0.2,
+        retrain_holdout_every=2,
+        retrain_executor="thread",
+    )
+    with TestClient(create_app(settings)) as client:
+        yield Api(client, credentials, database_url)
+
+
+def retrained(api: Api) -> list[dict[str, Any]]:
+    listed = api.admin.get("/api/v1/models")
+    assert listed.status_code == 200
+    return [v for v in listed.json() if v["source"] == "retrain"]
+
+
+def test_scheduler_retrains_after_every_e_ended_dialogs(scheduled_api: Api) -> None:
+    api, name = scheduled_api, scheduled_api.credentials.robot_name
+    for _ in range(E - 1):
+        run_dialog(api.robot, api.wizard, name)
+    time.sleep(1.0)  # five checks of the scheduler
+    assert retrained(api) == [], "retrained before E dialogs had ended"
+    ids = [run_dialog(api.robot, api.wizard, name)[0]]
+    versions = wait_for(lambda: retrained(api), timeout=30)
+    assert len(versions) == 1
+    version = versions[0]
+    assert version["trigger"] == f"dialogs:{E}" and version["created_by"] == "scheduler"
+    assert version["active"] and version["has_policy"]
+    assert ids[0] in version["data_window"] and len(version["data_window"]) == E
+    assert version["metrics"]["n_examples"] > 0 and version["timings"]["total_seconds"] > 0
+    active = api.wizard.get("/api/v1/models/active").json()
+    assert active["version"]["id"] == version["id"]
+    # The next E dialogs trigger the next retrain, and not before.
+    for _ in range(E):
+        run_dialog(api.robot, api.wizard, name)
+    versions = wait_for(lambda: len(retrained(api)) == 2 and retrained(api), timeout=30)
+    assert versions and versions[1]["iteration"] == 2 and versions[1]["parent_id"] == version["id"]
+
+
+@pytest.mark.postgres
+def test_killed_retrain_process_leaves_active_version_serving_and_nothing_written(
+    tmp_path: Any,
+) -> None:
+    from tests.fixtures.database import postgres_database
+
+    with postgres_database() as url:
+        credentials = seed_accounts(url)
+        settings = make_settings(url, scheduler=False, retrain_executor="process")
+        with TestClient(create_app(settings)) as client:
+            record_dialogs(url, simulated_dialogs(12, seed=11))
+            api = Api(client, credentials, url)
+            executor = client.app.state.background.executor  # type: ignore[attr-defined]
+            conninfo = make_url(url).set(drivername="postgresql").render_as_string(False)
+            outcome: list[RetrainOutcome] = []
+            with psycopg.connect(conninfo) as blocker:
+                # Hold the version table so the retrain blocks at its final write.
+                blocker.execute("LOCK TABLE model_versions IN EXCLUSIVE MODE")
+                worker = threading.Thread(
+                    target=lambda: outcome.append(executor.run(RetrainJob(trigger="test")))
+                )
+                worker.start()
+                with psycopg.connect(conninfo, autocommit=True) as probe:
+
+                    def writer_waiting() -> bool:
+                        row = probe.execute(
+                            "SELECT count(*) FROM pg_stat_activity WHERE wait_event_type = "
+                            "'Lock' AND query ILIKE 'INSERT INTO model_versions%'"
+                        ).fetchone()
+                        return bool(row and row[0])
+
+                    assert wait_for(writer_waiting, timeout=60), "retrain never reached its write"
+                    pids = executor.child_pids()
+                    assert len(pids) == 1
+                    os.kill(pids[0], signal.SIGKILL)
+                    worker.join(30)
+                    assert outcome and outcome[0].status == "failed"
+                    assert "died" in outcome[0].reason
+                blocker.rollback()
+            listed = api.admin.get("/api/v1/models").json()
+            assert [v["id"] for v in listed] == [1]
+            opened = api.robot.post(
+                "/api/v1/dialogs", json={"robot": credentials.robot_name, "mode": "wizard"}
+            )
+            assert opened.status_code == 201 and opened.json()["model_version_id"] == 1
+            # The lock died with the process: another retrain may start at once.
+            lock = RetrainLock(client.app.state.runtime.engine)  # type: ignore[attr-defined]
+            assert wait_for(lock.acquire, timeout=10), "the dead retrain still holds the lock"
+            lock.release()
