@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import time
 
 import pytest
 from playwright.sync_api import Page, expect
-from tests.e2e.conftest import ROOT, admin_of, log_in, open_console, robot_of, wizard_of
+from tests.e2e.conftest import ARTIFACTS, ROOT, admin_of, log_in, open_console, robot_of, wizard_of
 from tests.e2e.helpers import LongPoll, teach
 from tests.fixtures.live_server import LiveServer
 
@@ -82,7 +83,10 @@ def test_suggestion_highlighted_and_clicking_it_sends_exactly_that_act(
     assert (first["act"], first["source"], first["label"]) == (suggested, "wizard", suggested)
     robot.observe(dialog["id"], 1, user_act="affirm", attention=True)
     expect(page.get_by_test_id("turn")).to_have_text("turn 2")
-    page.screenshot(path=str(ROOT / "docs" / "console.png"))
+    page.screenshot(path=str(ARTIFACTS / "console.png"))
+    if os.environ.get("OZMIMIC_UPDATE_SCREENSHOT"):
+        # The README's picture is refreshed on request only, so test runs leave git clean.
+        page.screenshot(path=str(ROOT / "docs" / "console.png"))
 
 
 def test_keyboard_shortcut_decides(page: Page, server: LiveServer) -> None:
