@@ -91,3 +91,19 @@ def test_escape_holds_the_countdown(page: Page, taught: LiveServer) -> None:
     expect(page.get_by_role("timer")).to_have_count(0)
     page.wait_for_timeout(3000)
     assert robot.next_action(dialog["id"], wait=0) is None
+
+
+def test_dagger_policy_turn_the_click_becomes_the_label(page: Page, taught: LiveServer) -> None:
+    robot, wizard = robot_of(taught), wizard_of(taught)
+    dialog = robot.open_dialog(mode="dagger", beta=0.0)  # β = 0: the policy acts every turn
+    suggested = dialog["suggestion"]["action"]
+    action = robot.next_action(dialog["id"], wait=5)
+    assert action is not None and action["source"] == "policy" and action["action"] == suggested
+    open_console(page, taught, dialog["id"])
+    expect(page.locator(".dagger-turn")).to_contain_text("the policy acts this turn")
+
+    other = "ask_repeat" if suggested != "ask_repeat" else "present"
+    page.locator(f".act-button[data-act='{other}']").first.click()
+    expect(page.locator(f".act-button[data-act='{other}'][data-status='labelled']")).to_be_visible()
+    turn = wizard.ok("GET", f"/api/v1/dialogs/{dialog['id']}")["turns"][0]
+    assert (turn["act"], turn["source"], turn["label"]) == (suggested, "policy", other)

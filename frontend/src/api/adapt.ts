@@ -60,6 +60,7 @@ export function adaptTurn(t: WireTurn): TurnView {
     labelReason: t.label_reason ?? null,
     observation: adaptObservation(t.observation as Record<string, unknown> | null),
     belief: (t.belief ?? null) as Belief | null,
+    teacherTurn: t.teacher_turn ?? null,
   };
 }
 
@@ -158,7 +159,13 @@ export function adaptEvent(raw: unknown): ConsoleEvent | null {
     case "label":
       return { type: "label", dialogId, turn, label: typeof payload["label"] === "string" ? payload["label"] : null };
     case "suggestion":
-      return { type: "suggestion", dialogId, turn, suggestion: adaptSuggestion(payload["suggestion"] as WireSuggestion | null) };
+      return {
+        type: "suggestion",
+        dialogId,
+        turn,
+        suggestion: adaptSuggestion(payload["suggestion"] as WireSuggestion | null),
+        teacherTurn: typeof payload["teacher_turn"] === "boolean" ? payload["teacher_turn"] : null,
+      };
     case "mode":
       return {
         type: "mode",

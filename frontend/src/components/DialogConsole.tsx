@@ -6,7 +6,7 @@ import {
   planCountdown,
   type AutonomySettings,
 } from "../state/autonomy";
-import { canDecide, type DialogConsoleState } from "../state/dialogState";
+import { canDecide, currentTurn, type DialogConsoleState } from "../state/dialogState";
 import { buttonForKey, shortcutMap } from "../state/panel";
 import type { Belief, DomainView, Mode, PanelButtonView } from "../state/types";
 import { AutonomySettingsForm, Countdown } from "./Autonomy";
@@ -113,6 +113,16 @@ export function DialogConsole({ domain, state, connection, initialBelief, notice
         </span>
         <ModeSwitch mode={dialog.mode} beta={dialog.beta} disabled={dialog.done || connection !== "online"} onChange={onMode} />
       </header>
+      {dialog.mode === "dagger" && !dialog.done && (
+        <p class="dagger-turn" data-teacher-turn={String(currentTurn(dialog).teacherTurn)}>
+          β = {dialog.beta ?? "?"} ·{" "}
+          {currentTurn(dialog).teacherTurn === false
+            ? "the policy acts this turn; your click is its label"
+            : currentTurn(dialog).teacherTurn
+              ? "your click runs this turn"
+              : "waiting for the turn"}
+        </p>
+      )}
       {notice && (
         <p class="notice" role="alert">
           {notice}

@@ -116,6 +116,30 @@ describe("dialogReducer", () => {
     expect(dialogReducer(s, click("end", 1, "k2")).click?.action).toBe("end");
   });
 
+  it("keeps the dagger coin of a turn whose suggestion arrives before its observation", () => {
+    let s = loaded();
+    s = dialogReducer(s, {
+      type: "event",
+      event: { type: "suggestion", dialogId: "d1", turn: 2, suggestion: suggestion("offer_more"), teacherTurn: false },
+    });
+    expect(s.dialog?.suggestion?.action).toBe("present");
+    s = dialogReducer(s, {
+      type: "event",
+      event: {
+        type: "observation",
+        dialogId: "d1",
+        turn: 1,
+        observation: { userActs: [], attention: null },
+        belief: belief(0.6),
+        suggestion: null,
+        done: false,
+      },
+    });
+    expect(s.dialog?.turn).toBe(2);
+    expect(s.dialog?.suggestion?.action).toBe("offer_more");
+    expect(s.dialog?.turns.find((t) => t.turn === 2)?.teacherTurn).toBe(false);
+  });
+
   it("switches the mode on a mode event", () => {
     const s = dialogReducer(loaded(), { type: "event", event: { type: "mode", dialogId: "d1", mode: "dagger", beta: 0.5 } });
     expect(s.dialog?.mode).toBe("dagger");

@@ -59,6 +59,7 @@ function emptyTurn(turn: number): TurnView {
     labelReason: null,
     observation: null,
     belief: null,
+    teacherTurn: null,
   };
 }
 
@@ -155,7 +156,10 @@ function reduceEvent(state: DialogConsoleState, event: ConsoleEvent): DialogCons
       next = {
         ...dialog,
         suggestion: event.turn === dialog.turn ? event.suggestion : dialog.suggestion,
-        turns: withTurn(dialog.turns, event.turn, { suggestion: event.suggestion }),
+        turns: withTurn(dialog.turns, event.turn, {
+          suggestion: event.suggestion,
+          ...(event.teacherTurn !== undefined ? { teacherTurn: event.teacherTurn } : {}),
+        }),
       };
       break;
     case "mode":

@@ -36,6 +36,7 @@ export function openDialog(overrides: Partial<DialogView> = {}): DialogView {
         labelReason: null,
         observation: null,
         belief: null,
+        teacherTurn: null,
       },
     ],
     done: false,

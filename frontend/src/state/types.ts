@@ -82,6 +82,9 @@ export interface TurnView {
   observation: ObservationView | null;
   /** Belief after this turn's observation (b_t), when reported. */
   belief: Belief | null;
+  /** dagger: true when the wizard's click runs this turn, false when the policy's act runs
+   * and a click only labels it; null in the other modes or when unknown. */
+  teacherTurn: boolean | null;
 }
 
 export interface DialogView {
@@ -131,6 +134,12 @@ export type ConsoleEvent =
       suggestion: SuggestionView | null;
       done: boolean;
     }
-  | { type: "suggestion"; dialogId: string; turn: number; suggestion: SuggestionView | null }
+  | {
+      type: "suggestion";
+      dialogId: string;
+      turn: number;
+      suggestion: SuggestionView | null;
+      teacherTurn?: boolean | null;
+    }
   | { type: "mode"; dialogId: string; mode: Mode; beta: number | null }
   | { type: "model.activated"; version: number | string };
