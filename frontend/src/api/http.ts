@@ -21,7 +21,8 @@ function readCookie(name: string): string | null {
   return null;
 }
 
-const csrf: Middleware = {
+/** Double-submit CSRF header on state-changing cookie requests (the workbench reuses it). */
+export const csrf: Middleware = {
   onRequest({ request }) {
     if (request.method !== "GET" && request.method !== "HEAD") {
       const token = readCookie(CSRF_COOKIE);

@@ -10,6 +10,8 @@ import { DemoVisitorLauncher, DialogList } from "./DialogList";
 import { DialogConsole } from "./DialogConsole";
 import { LoginForm } from "./LoginForm";
 import { ConnectionBadge } from "./Status";
+import { isWorkbenchHash } from "../workbench/routes";
+import { Workbench } from "../workbench/Workbench";
 
 function dialogFromHash(): string | null {
   const match = /^#\/dialogs\/([^/]+)$/.exec(window.location.hash);
@@ -23,7 +25,20 @@ export function App({ api }: { api: ConsoleApi }) {
   }, [api]);
   if (me === undefined) return <p class="loading">Loading…</p>;
   if (me === null) return <LoginForm api={api} onLogin={setMe} />;
-  return <Console api={api} me={me} onLogout={() => api.logout().finally(() => setMe(null))} />;
+  const logout = () => api.logout().finally(() => setMe(null));
+  return <Routed api={api} me={me} onLogout={logout} />;
+}
+
+/** The researcher's workbench lives under #/workbench; everything else is the console. */
+function Routed({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () => void }) {
+  const [workbench, setWorkbench] = useState(() => isWorkbenchHash(window.location.hash));
+  useEffect(() => {
+    const onHash = () => setWorkbench(isWorkbenchHash(window.location.hash));
+    window.addEventListener("hashchange", onHash);
+    return () => window.removeEventListener("hashchange", onHash);
+  }, []);
+  if (workbench) return <Workbench user={me} onLogout={onLogout} />;
+  return <Console api={api} me={me} onLogout={onLogout} />;
 }
 
 function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () => void }) {
@@ -181,6 +196,9 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
       <header class="app-header">
         <h1>ozmimic</h1>
         <ConnectionBadge state={connection} queued={queued} />
+        <a href="#/workbench" class="workbench-link">
+          Workbench
+        </a>
         <span class="me">
           {me.name} ({me.role})
         </span>

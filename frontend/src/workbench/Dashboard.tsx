@@ -1,0 +1,228 @@
+import { useEffect, useMemo, useState } from "preact/hooks";
+import type { AccuracyHistory, Agreement, ImportResult, InterventionHistory, ModelVersion, ParameterHistory, ReviewClient, VersionMetrics } from "./client";
+import { LineChartView } from "./LineChartView";
+import { versionColumns } from "./series";
+
+const LEARNED = ["g_more", "g_quest", "u_more", "u_quest"];
+
+/** The robot's lifetime: Table 3, Fig. 4, Fig. 5, the intervention rate; agreement; export. */
+export function Dashboard({ client }: { client: ReviewClient }) {
+  const [versions, setVersions] = useState<ModelVersion[]>([]);
+  const [notice, setNotice] = useState<string | null>(null);
+  const fail = (e: unknown) => setNotice(String(e));
+  useEffect(() => {
+    client.versions().then(setVersions, fail);
+  }, [client]);
+  const trained = versions.filter((v) => v.has_policy);
+  return (
+    <section class="wb-dashboard">
+      {notice && (
+        <p class="notice" onClick={() => setNotice(null)}>
+          {notice}
+        </p>
+      )}
+      <div class="wb-grid">
+        <MetricsCard client={client} trained={trained} onError={fail} />
+        <ParametersCard client={client} onError={fail} />
+        <AccuracyCard client={client} onError={fail} />
+        <InterventionsCard client={client} onError={fail} />
+        <AgreementCard client={client} onError={fail} />
+        <TransferCard client={client} onError={fail} />
+      </div>
+    </section>
+  );
+}
+
+type CardProps = { client: ReviewClient; onError: (e: unknown) => void };
+
+function MetricsCard({ client, trained, onError }: CardProps & { trained: ModelVersion[] }) {
+  const [version, setVersion] = useState<number | null>(null);
+  const [tag, setTag] = useState("");
+  const [metrics, setMetrics] = useState<VersionMetrics | null>(null);
+  useEffect(() => {
+    if (version === null && trained.length) setVersion(trained[trained.length - 1]!.id);
+  }, [trained, version]);
+  useEffect(() => {
+    if (version !== null) client.versionMetrics(version, tag || null).then(setMetrics, (e: unknown) => (setMetrics(null), onError(e)));
+  }, [client, version, tag]);
+  const largest = Math.max(1, ...(metrics?.confusion_matrix.flat() ?? [1]));
+  return (
+    <article class="wb-card" data-card="metrics">
+      <h2>Policy per dialog act (Table 3)</h2>
+      <div class="wb-controls">
+        <label>
+          Version
+          <select value={version ?? ""} onChange={(e) => setVersion(Number((e.currentTarget as HTMLSelectElement).value))}>
+            {trained.map((v) => (
+              <option key={v.id} value={v.id}>
+                v{v.id} ({v.source}, {v.n_dialogs} dialogs)
+              </option>
+            ))}
+          </select>
+        </label>
+        <label>Tag <input value={tag} placeholder="all ended dialogs" onChange={(e) => setTag((e.currentTarget as HTMLInputElement).value)} /></label>
+      </div>
+      {trained.length === 0 && <p class="muted">No trained version yet: retrain first.</p>}
+      {metrics && (
+        <>
+          <p class="muted">
+            {metrics.n_turns} labeled turns of {metrics.n_dialogs} dialogs · accuracy {(metrics.accuracy ?? 0).toFixed(3)} · macro F1 {(metrics.macro_f1 ?? 0).toFixed(3)}
+          </p>
+          <table class="wb-table wb-per-act">
+            <thead>
+              <tr><th>act</th><th>precision</th><th>recall</th><th>support</th></tr>
+            </thead>
+            <tbody>
+              {metrics.labels.map((a) => (
+                <tr key={a}>
+                  <td><code>{a}</code></td>
+                  <td>{metrics.per_act[a]!.precision.toFixed(2)}</td>
+                  <td>{metrics.per_act[a]!.recall.toFixed(2)}</td>
+                  <td>{metrics.per_act[a]!.support}</td>
+                </tr>
+              ))}
+            </tbody>
+          </table>
+          <table class="wb-confusion" aria-label="confusion matrix (rows: teacher, columns: policy)">
+            <thead>
+              <tr>
+                <th>teacher ↓ policy →</th>
+                {metrics.labels.map((a) => <th key={a}>{a}</th>)}
+              </tr>
+            </thead>
+            <tbody>
+              {metrics.confusion_matrix.map((row, i) => (
+                <tr key={i}>
+                  <th>{metrics.labels[i]}</th>
+                  {row.map((n, j) => (
+                    <td key={j} style={{ background: `rgba(47, 126, 216, ${n / largest})`, color: n / largest > 0.5 ? "#fff" : undefined }}>
+                      {n}
+                    </td>
+                  ))}
+                </tr>
+              ))}
+            </tbody>
+          </table>
+        </>
+      )}
+    </article>
+  );
+}
+
+function ParametersCard({ client, onError }: CardProps) {
+  const [variable, setVariable] = useState("g_more");
+  const [history, setHistory] = useState<ParameterHistory | null>(null);
+  const [state, setState] = useState("true");
+  useEffect(() => {
+    client.parameters(variable).then(setHistory, onError);
+  }, [client, variable]);
+  const states = useMemo(() => [...new Set((history?.series ?? []).map((s) => /=(\S+?) \|/.exec(s.name)?.[1] ?? ""))], [history]);
+  useEffect(() => {
+    if (states.length && !states.includes(state)) setState(states[states.length - 1]!);
+  }, [states]);
+  const shown = (history?.series ?? []).filter((s) => s.name.startsWith(`P(${variable}=${state} |`));
+  return (
+    <article class="wb-card" data-card="parameters">
+      <h2>Learned model parameters over versions (Fig. 4)</h2>
+      <div class="wb-controls">
+        <select value={variable} onChange={(e) => setVariable((e.currentTarget as HTMLSelectElement).value)}>
+          {LEARNED.map((v) => <option key={v}>{v}</option>)}
+        </select>
+        <select value={state} onChange={(e) => setState((e.currentTarget as HTMLSelectElement).value)}>
+          {states.map((s) => <option key={s}>{s}</option>)}
+        </select>
+      </div>
+      {history && (
+        <LineChartView name="parameters" xLabel={`version (${history.versions.map((v) => `v${v}`).join(", ")})`} yRange={[0, 1]} series={shown.map((s) => s.name.replace(`P(${variable}=${state} | `, "").replace(/\)$/, ""))} data={versionColumns(history.versions.length, shown)} />
+      )}
+    </article>
+  );
+}
+
+function AccuracyCard({ client, onError }: CardProps) {
+  const [subsets, setSubsets] = useState("");
+  const [history, setHistory] = useState<AccuracyHistory | null>(null);
+  useEffect(() => {
+    client.tags().then((tags) => setSubsets(tags.filter((t) => t.startsWith("gt:")).join(", ")), onError);
+  }, [client]);
+  useEffect(() => {
+    const list = subsets.split(",").map((s) => s.trim()).filter(Boolean);
+    if (list.length) client.accuracy(list).then(setHistory, onError);
+    else setHistory(null);
+  }, [client, subsets]);
+  return (
+    <article class="wb-card" data-card="accuracy">
+      <h2>Accuracy on ground-truth subsets (Fig. 5)</h2>
+      <label>Subsets (tags) <input value={subsets} size={40} onChange={(e) => setSubsets((e.currentTarget as HTMLInputElement).value)} /></label>
+      {history ? (
+        <LineChartView name="accuracy" xLabel="trained version" yRange={[0, 1]} series={history.subsets.map((s) => `${s.subset} (${s.n_dialogs})`)} data={versionColumns(history.versions.length, history.subsets.map((s) => ({ values: s.accuracy })))} />
+      ) : (
+        <p class="muted">Tag dialogs gt:&lt;name&gt; to define ground-truth subsets.</p>
+      )}
+    </article>
+  );
+}
+
+function InterventionsCard({ client, onError }: CardProps) {
+  const [bucket, setBucket] = useState(20);
+  const [history, setHistory] = useState<InterventionHistory | null>(null);
+  useEffect(() => {
+    client.interventions(bucket).then(setHistory, onError);
+  }, [client, bucket]);
+  const points = history?.points ?? [];
+  return (
+    <article class="wb-card" data-card="interventions">
+      <h2>Wizard interventions (overrides per suggested turn)</h2>
+      <label>Dialogs per point <input type="number" min={1} value={bucket} onChange={(e) => setBucket(Math.max(1, Number((e.currentTarget as HTMLInputElement).value)))} /></label>
+      <LineChartView name="interventions" xLabel="last dialog of the block" yRange={[0, 1]} series={["override rate"]} data={[points.map((p) => p.last_dialog_id), points.map((p) => p.rate ?? null)]} />
+    </article>
+  );
+}
+
+function AgreementCard({ client, onError }: CardProps) {
+  const [reviewers, setReviewers] = useState<string[]>([]);
+  const [a, setA] = useState("");
+  const [b, setB] = useState("");
+  const [result, setResult] = useState<Agreement | null>(null);
+  useEffect(() => {
+    client.reviewers().then(setReviewers, onError);
+  }, [client]);
+  return (
+    <article class="wb-card" data-card="agreement">
+      <h2>Reviewer agreement (Cohen's κ)</h2>
+      <datalist id="wb-reviewers">{reviewers.map((r) => <option key={r} value={r} />)}</datalist>
+      <form class="wb-controls" onSubmit={(e) => (e.preventDefault(), client.agreement(a, b).then(setResult, onError))}>
+        <input list="wb-reviewers" placeholder="reviewer A (e.g. wizard:…)" value={a} onInput={(e) => setA((e.currentTarget as HTMLInputElement).value)} />
+        <input list="wb-reviewers" placeholder="reviewer B" value={b} onInput={(e) => setB((e.currentTarget as HTMLInputElement).value)} />
+        <button type="submit">Compare</button>
+      </form>
+      {result && (
+        <p data-testid="kappa">
+          κ = {result.kappa === null || result.kappa === undefined ? "n/a" : result.kappa.toFixed(3)} on {result.n_turns} turns (observed agreement{" "}
+          {result.observed_agreement === null || result.observed_agreement === undefined ? "n/a" : result.observed_agreement.toFixed(3)})
+        </p>
+      )}
+    </article>
+  );
+}
+
+function TransferCard({ client, onError }: CardProps) {
+  const [result, setResult] = useState<ImportResult | null>(null);
+  const upload = (kind: "jsonl" | "woz-csv") => (e: Event) => {
+    const file = (e.currentTarget as HTMLInputElement).files?.[0];
+    if (file) client.importFile(kind, file).then(setResult, onError);
+  };
+  return (
+    <article class="wb-card" data-card="transfer">
+      <h2>Export and import</h2>
+      <ul class="wb-links">
+        <li><a href={client.exportUrl("dialogs.jsonl")}>All dialogs (JSONL, lossless)</a></li>
+        <li><a href={client.exportUrl("turns.csv")}>All turns (CSV, belief flattened)</a></li>
+        <li>Active model: <a href={client.modelUrl("active", "bif")}>BIF</a> · <a href={client.modelUrl("active", "json")}>JSON</a></li>
+      </ul>
+      <label>Import JSONL from another instance <input type="file" accept=".jsonl,.ndjson" onChange={upload("jsonl")} /></label>
+      <label>Import WoZ log CSV (dialog, turn, act, user_act, attention, …) <input type="file" accept=".csv" onChange={upload("woz-csv")} /></label>
+      {result && <p>Imported {result.dialogs} dialogs ({result.turns} turns){result.skipped.length ? `; skipped: ${result.skipped.join("; ")}` : ""}.</p>}
+    </article>
+  );
+}

@@ -1,0 +1,47 @@
+import { useEffect, useMemo, useState } from "preact/hooks";
+import { createReviewClient } from "./client";
+import { Dashboard } from "./Dashboard";
+import { DialogBrowser } from "./DialogBrowser";
+import { ReplayPage } from "./ReplayPage";
+import { parseWorkbenchHash, type WorkbenchRoute } from "./routes";
+import "./workbench.css";
+
+/** The research workbench: browse and replay recorded dialogs, annotate, evaluate, export. */
+export function Workbench({ user, onLogout }: { user: { name: string; role: string }; onLogout: () => void }) {
+  const client = useMemo(() => createReviewClient(), []);
+  const [route, setRoute] = useState<WorkbenchRoute>(() => parseWorkbenchHash(window.location.hash));
+
+  useEffect(() => {
+    const onHash = () => setRoute(parseWorkbenchHash(window.location.hash));
+    window.addEventListener("hashchange", onHash);
+    return () => window.removeEventListener("hashchange", onHash);
+  }, []);
+
+  return (
+    <div class="workbench">
+      <header class="app-header">
+        <h1>ozmimic workbench</h1>
+        <nav class="wb-nav">
+          <a href="#/workbench" class={route.page === "browse" ? "active" : ""}>
+            Dialogs
+          </a>
+          <a href="#/workbench/dashboard" class={route.page === "dashboard" ? "active" : ""}>
+            Dashboard
+          </a>
+          <a href="#/">Console</a>
+        </nav>
+        <span class="me">
+          {user.name} ({user.role})
+        </span>
+        <button type="button" class="logout" onClick={onLogout}>
+          Log out
+        </button>
+      </header>
+      <main class="wb-main">
+        {route.page === "browse" && <DialogBrowser client={client} />}
+        {route.page === "replay" && <ReplayPage client={client} dialogId={route.dialogId} />}
+        {route.page === "dashboard" && <Dashboard client={client} />}
+      </main>
+    </div>
+  );
+}
