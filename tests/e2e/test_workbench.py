@@ -29,7 +29,9 @@ SERIES_PIXELS = """([selector, r, g, b]) => {
   const { data } = canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height);
   let hits = 0;
   for (let i = 0; i < data.length; i += 4) {
-    if (Math.abs(data[i] - r) < 30 && Math.abs(data[i + 1] - g) < 30 && Math.abs(data[i + 2] - b) < 30 && data[i + 3] > 200) hits++;
+    const near = Math.abs(data[i] - r) < 30 && Math.abs(data[i + 1] - g) < 30
+      && Math.abs(data[i + 2] - b) < 30;
+    if (near && data[i + 3] > 200) hits++;
   }
   return hits;
 }"""
