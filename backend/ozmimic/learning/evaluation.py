@@ -20,26 +20,39 @@ def cross_validated_metrics(
     y: Sequence[str] | NDArray[np.str_],
     folds: int = 10,
     random_state: int = 0,
+    extra: tuple[NDArray[np.float64], NDArray[np.str_]] | None = None,
 ) -> dict[str, Any] | None:
     """Per-act precision/recall of `policy`'s estimator by stratified k-fold CV.
 
     The estimator family the policy chose (and its derived features) is refitted on
     each training fold and scored on the held-out fold, so no prediction comes from a
-    model that saw the point. None when the data is too small to split.
+    model that saw the point. `extra` rows (X, y) join every training fold and are
+    never scored. None when the data is too small to split.
     """
     labels = np.asarray([str(v) for v in y])
-    classes, y_idx = np.unique(labels, return_inverse=True)
+    n = labels.size
+    design = np.asarray(X, dtype=np.float64)
+    if extra is not None and len(extra[1]):
+        design = np.vstack([design, np.asarray(extra[0], dtype=np.float64)])
+        all_labels = np.concatenate([labels, np.asarray([str(v) for v in extra[1]])])
+    else:
+        all_labels = labels
+    classes, y_idx = np.unique(all_labels, return_inverse=True)
     y_idx = y_idx.astype(np.int64)
     if classes.size == 1 or policy.estimator_ not in FITTERS:
         return None
-    splits = stratified_folds(y_idx, folds, random_state)
+    always = np.arange(n, all_labels.size, dtype=np.int64)
+    splits = [
+        (np.concatenate([tr, always]), te)
+        for tr, te in stratified_folds(y_idx[:n], folds, random_state)
+    ]
     if not splits:
         return None
-    design = np.asarray(X, dtype=np.float64)
     if policy.derived is not None:
         design = policy.derived.transform(design)
     proba, _ = out_of_fold(
         policy.estimator_, design, y_idx, classes.size, splits, policy.random_state
     )
-    predicted = classes[proba.argmax(axis=1)]
-    return classification_metrics(labels, predicted, [str(c) for c in classes])
+    predicted = classes[proba[:n].argmax(axis=1)]
+    present = [str(c) for c in np.unique(labels)]
+    return classification_metrics(labels, predicted, present)

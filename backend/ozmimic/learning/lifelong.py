@@ -166,8 +166,9 @@ def run_lifelong(
 ) -> list[Iteration]:
     """Run Algorithm 1 for `config.n_dialogs` dialogs, retraining every E dialogs.
 
-    `initial_policy` is π* (None: π̂_1 is the teacher itself). EM always starts from
-    `initial_model` (θ_0) and uses only D, so θ_{i+1} depends on the last H dialogs alone.
+    `initial_policy` is π* (None: π̂_1 is the teacher itself). θ_{i+1} is fitted to
+    the last H dialogs alone, EM starting from `initial_model` (θ_0); the static
+    variant keeps θ_0 throughout.
     """
     E, H = config.dialogs_per_iteration, config.horizon
     dataset: deque[LabeledDialog] = deque(maxlen=H)
@@ -194,6 +195,9 @@ def run_lifelong(
             types.append(run.user_type)
             if on_dialog is not None:
                 on_dialog(done, run)
+        # EM starts from θ_0, not θ_i: a probability EM has driven to ~0 (say, off-topic
+        # questions while only interested users came) stays ~0 under EM's multiplicative
+        # updates, so a warm start cannot adapt when such users arrive.
         result = retrain(list(dataset), initial_model, retrain_config)
         model, policy = result.model, result.policy
         tracker = BeliefTracker(model)

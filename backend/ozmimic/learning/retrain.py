@@ -7,7 +7,7 @@ This is what both the simulation and the service run: the service calls
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -41,6 +41,9 @@ class RetrainConfig:
     - `em_*`: passed to `ParameterLearner`; `estimator`, `cv`, `candidates`,
       `random_state`: passed to `ImitationPolicy`; `derived_features` adds the belief
       confidences and summary-act groups of `policy.features` to φ.
+    - `augment`: given the new θ, extra labeled dialogs for the classifier only (e.g.
+      dialogs sampled from θ with a scripted teacher, section 4 step 3); they are in
+      every training fold and never scored, and EM does not see them.
     """
 
     learn_model: bool = True
@@ -54,6 +57,9 @@ class RetrainConfig:
     random_state: int = 0
     derived_features: bool = True
     relabel: Labeler | None = field(default=None, repr=False)
+    augment: Callable[[DialogModel], Sequence[LabeledDialog]] | None = field(
+        default=None, repr=False
+    )
 
 
 @dataclass
@@ -64,6 +70,7 @@ class RetrainResult:
     policy: ImitationPolicy
     metrics: dict[str, Any]
     dataset: TeacherDataset | None = field(default=None, repr=False)
+    extra_dataset: TeacherDataset | None = field(default=None, repr=False)
 
 
 def classification_metrics(
@@ -96,9 +103,10 @@ def learn_model(
     dialogs: Sequence[LabeledDialog], base_model: DialogModel, config: RetrainConfig
 ) -> tuple[DialogModel, dict[str, Any]]:
     """θ by EM from the dialogs' acts and evidence (labels play no part)."""
-    from ozmimic.belief import DialogRecord, ParameterLearner
+    from ozmimic.belief import ParameterLearner
 
-    records = [DialogRecord(acts=list(d.acts), evidence=list(d.evidence)) for d in dialogs]
+    # A LabeledDialog is a DialogRecord (acts, evidence) as far as EM is concerned.
+    records = list(dialogs)
     learner = ParameterLearner(
         max_iter=config.em_max_iter, tol=config.em_tol, prior_strength=config.em_prior_strength
     ).fit(records, base_model)
@@ -134,13 +142,21 @@ def retrain(
         kwargs["candidates"] = config.candidates
     if config.derived_features:
         kwargs["derived"] = derived_features_for(tracker.feature_names, model.domain)
+    extra = None
+    X, y, train_only = dataset.X, dataset.y, np.zeros(len(dataset), dtype=bool)
+    if config.augment is not None:
+        extra = build_dataset(tracker, config.augment(model), relabel=config.relabel)
+        X = np.vstack([X, extra.X])
+        y = np.concatenate([y, extra.y])
+        train_only = np.concatenate([train_only, np.ones(len(extra), dtype=bool)])
     policy = ImitationPolicy(
         estimator=config.estimator, random_state=config.random_state, cv=config.cv, **kwargs
-    ).fit(dataset.X, dataset.y)
+    ).fit(X, y, train_only=train_only)
     fit_done = time.perf_counter()
     metrics.update(
         {
             "n_examples": len(dataset),
+            "n_extra_examples": 0 if extra is None else len(extra),
             "skipped_dialogs": dataset.skipped_dialogs,
             "estimator": policy.estimator_,
             "cv_scores": dict(policy.cv_scores_),
@@ -149,7 +165,8 @@ def retrain(
     )
     if policy.cv_predictions_ is not None:
         predicted = policy.classes_[policy.cv_predictions_]
-        cv = classification_metrics(dataset.y, predicted, [str(c) for c in policy.classes_])
+        truth = dataset.y[policy.cv_rows_]
+        cv = classification_metrics(truth, predicted, [str(c) for c in policy.classes_])
         metrics["cv"] = cv
         metrics["cross_validated_score"] = cv["macro_f1"]
         metrics["accuracy"] = cv["accuracy"]
@@ -163,7 +180,9 @@ def retrain(
         "fit_seconds": fit_done - features_done,
         "total_seconds": time.perf_counter() - started,
     }
-    return RetrainResult(model=model, policy=policy, metrics=metrics, dataset=dataset)
+    return RetrainResult(
+        model=model, policy=policy, metrics=metrics, dataset=dataset, extra_dataset=extra
+    )
 
 
 def policy_accuracy(

@@ -139,6 +139,28 @@ class TreeProbabilityModel:
 
 
 @dataclass(frozen=True)
+class ForestModel:
+    """A random forest: the mean of its trees' (smoothed) leaf class frequencies."""
+
+    trees: tuple[Tree, ...]
+
+    def predict_proba(self, X: Array) -> Array:
+        X32 = X.astype(np.float32).astype(np.float64)
+        total = np.zeros((X.shape[0], self.trees[0].value.shape[1]))
+        for tree in self.trees:
+            total += tree.value[tree.leaves(X32)]
+        out: Array = total / len(self.trees)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": "forest", "trees": [t.to_dict() for t in self.trees]}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ForestModel:
+        return cls(trees=tuple(Tree.from_dict(t) for t in d["trees"]))
+
+
+@dataclass(frozen=True)
 class BoostedTreesModel:
     """Gradient-boosted regression trees on the logits (one tree per class per stage)."""
 
@@ -174,7 +196,7 @@ class BoostedTreesModel:
         )
 
 
-CompiledModel = ConstantModel | LinearModel | TreeProbabilityModel | BoostedTreesModel
+CompiledModel = ConstantModel | LinearModel | TreeProbabilityModel | ForestModel | BoostedTreesModel
 
 
 def model_from_dict(d: dict[str, Any]) -> CompiledModel:
@@ -186,6 +208,8 @@ def model_from_dict(d: dict[str, Any]) -> CompiledModel:
         return LinearModel.from_dict(d)
     if kind == "tree":
         return TreeProbabilityModel.from_dict(d)
+    if kind == "forest":
+        return ForestModel.from_dict(d)
     if kind == "boosted_trees":
         return BoostedTreesModel.from_dict(d)
     raise ValueError(f"unknown compiled model kind {kind!r}")

@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
-from sklearn.ensemble import HistGradientBoostingClassifier
+from sklearn.ensemble import HistGradientBoostingClassifier, RandomForestClassifier
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.svm import LinearSVC
 from sklearn.tree import DecisionTreeClassifier
@@ -23,6 +23,7 @@ from ozmimic.policy.compiled import (
     BoostedTreesModel,
     CompiledModel,
     ConstantModel,
+    ForestModel,
     LinearModel,
     Tree,
     TreeProbabilityModel,
@@ -68,6 +69,10 @@ def fit_linear_svm(
 def _compile_sklearn_tree(
     estimator: DecisionTreeClassifier, n_classes: int, class_weights: Array
 ) -> TreeProbabilityModel:
+    return TreeProbabilityModel(_compile_tree(estimator, n_classes, class_weights))
+
+
+def _compile_tree(estimator: DecisionTreeClassifier, n_classes: int, class_weights: Array) -> Tree:
     t = estimator.tree_
     n_node = t.n_node_samples[:, None].astype(np.float64)
     present = estimator.classes_.astype(np.int64)
@@ -79,14 +84,13 @@ def _compile_sklearn_tree(
     full = np.zeros((t.node_count, n_classes))
     full[:, present] = counts
     smoothed = (full + LEAF_SMOOTHING / n_classes) / (n_node + LEAF_SMOOTHING)
-    tree = Tree(
+    return Tree(
         left=t.children_left.astype(np.int64),
         right=t.children_right.astype(np.int64),
         feature=np.where(t.feature >= 0, t.feature, 0).astype(np.int64),
         threshold=t.threshold.astype(np.float64),
         value=smoothed,
     )
-    return TreeProbabilityModel(tree)
 
 
 def fit_decision_tree(
@@ -101,6 +105,20 @@ def fit_decision_tree(
     tree.fit(X, y)
     weights = compute_class_weight("balanced", classes=tree.classes_, y=y)
     return _compile_sklearn_tree(tree, n_classes, weights)
+
+
+def fit_random_forest(
+    X: Array, y: IntArray, n_classes: int, random_state: int, n_estimators: int = 10
+) -> CompiledModel:
+    """A small random forest: averaging trees grown on bootstrap samples and half the
+    features smooths the single tree's boundaries where the teacher's thresholds are
+    sparsely sampled (rare acts)."""
+    forest = RandomForestClassifier(
+        n_estimators=n_estimators, max_features=0.5, random_state=random_state, n_jobs=1
+    )
+    forest.fit(X, y)
+    ones = np.ones(forest.classes_.size)
+    return ForestModel(tuple(_compile_tree(t, n_classes, ones) for t in forest.estimators_))
 
 
 def _compile_hgb_predictor(nodes: np.ndarray) -> Tree:
@@ -138,6 +156,7 @@ def fit_gradient_boosting(
 FITTERS: dict[str, Fitter] = {
     "linear_svm": fit_linear_svm,
     "decision_tree": fit_decision_tree,
+    "random_forest": fit_random_forest,
     "gradient_boosting": fit_gradient_boosting,
 }
 

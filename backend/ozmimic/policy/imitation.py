@@ -10,7 +10,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
-from sklearn.metrics import f1_score
 from sklearn.model_selection import StratifiedKFold
 
 from ozmimic.policy.compiled import (
@@ -85,8 +84,9 @@ class ImitationPolicy:
     """Imitates a teacher: maps the feature vector φ(b) to a dialog act.
 
     `estimator` is ``"linear_svm"`` (the paper's), ``"decision_tree"``,
-    ``"gradient_boosting"``, or ``"auto"``: choose among `candidates` by the macro-F1 of
-    stratified `cv`-fold cross-validation (ties go to the earlier candidate). Probabilities
+    ``"gradient_boosting"``, or ``"auto"``: choose among `candidates` by the accuracy of
+    stratified `cv`-fold cross-validation (ties go to the earlier candidate; macro-F1
+    was tried and is too noisy with acts of a dozen examples). Probabilities
     are calibrated (temperature-scaled SVM scores; smoothed leaf frequencies; boosting's
     softmax). Only acts present in the training labels can ever be predicted; a single-act
     dataset gives a constant policy. `derived` adds features computed from φ (see
@@ -112,8 +112,18 @@ class ImitationPolicy:
         return X if self.derived is None else self.derived.transform(X)
 
     # -- fitting -------------------------------------------------------------------------
-    def fit(self, X: ArrayLike, y: Sequence[str] | NDArray[Any]) -> ImitationPolicy:
-        """Fit on features `X` (n, d) and teacher acts `y` (n,); returns self."""
+    def fit(
+        self,
+        X: ArrayLike,
+        y: Sequence[str] | NDArray[Any],
+        train_only: ArrayLike | None = None,
+    ) -> ImitationPolicy:
+        """Fit on features `X` (n, d) and teacher acts `y` (n,); returns self.
+
+        Rows flagged in `train_only` (e.g. dialogs sampled from the model) are used for
+        training in every cross-validation fold but never scored: `cv_scores_` and
+        `cv_predictions_` (aligned with `cv_rows_`) concern the other rows only.
+        """
         started = time.perf_counter()
         X_arr = np.asarray(X, dtype=np.float64)
         labels = np.asarray([str(v) for v in y])
@@ -128,6 +138,14 @@ class ImitationPolicy:
         k = self.classes_.size
         self.cv_scores_: dict[str, float] = {}
         self.cv_predictions_: IntArray | None = None
+        extra = (
+            np.zeros(labels.size, dtype=bool)
+            if train_only is None
+            else np.asarray(train_only, dtype=bool)
+        )
+        if extra.shape != (labels.size,):
+            raise ValueError("train_only needs one flag per row")
+        self.cv_rows_: IntArray = np.flatnonzero(~extra).astype(np.int64)
         if k == 1:
             self.estimator_ = "constant"
             self.model_: CompiledModel = ConstantModel()
@@ -138,14 +156,21 @@ class ImitationPolicy:
         unknown = [n for n in names if n not in FITTERS]
         if unknown:
             raise ValueError(f"unknown estimator(s) {unknown}; choose from {sorted(FITTERS)}")
-        folds = stratified_folds(y_idx, self.cv, self.random_state)
+        rows = self.cv_rows_
+        always = np.flatnonzero(extra).astype(np.int64)
+        folds = [
+            (np.concatenate([rows[tr], always]), rows[te])
+            for tr, te in stratified_folds(y_idx[rows], self.cv, self.random_state)
+        ]
         best: tuple[float, str, Array, Array | None] | None = None
         for name in names:
             if not folds:
                 best = best or (float("nan"), name, np.zeros((0, k)), None)
                 continue
             proba, scores = out_of_fold(name, X_arr, y_idx, k, folds, self.random_state)
-            score = float(f1_score(y_idx, proba.argmax(axis=1), average="macro"))
+            proba = proba[rows]
+            scores = None if scores is None else scores[rows]
+            score = float(np.mean(proba.argmax(axis=1) == y_idx[rows]))
             self.cv_scores_[name] = score
             if best is None or score > best[0]:
                 best = (score, name, proba, scores)
@@ -154,7 +179,8 @@ class ImitationPolicy:
         self.estimator_ = chosen
         model = FITTERS[chosen](X_arr, y_idx, k, self.random_state)
         if isinstance(model, LinearModel) and oof_scores is not None:
-            model = LinearModel(model.coef, model.intercept, fit_temperature(oof_scores, y_idx))
+            temperature = fit_temperature(oof_scores, y_idx[rows])
+            model = LinearModel(model.coef, model.intercept, temperature)
         self.model_ = model
         if folds:
             self.cv_predictions_ = oof_proba.argmax(axis=1).astype(np.int64)
@@ -219,6 +245,7 @@ class ImitationPolicy:
         policy.estimator_ = d["estimator_"]
         policy.cv_scores_ = {str(k): float(v) for k, v in d["cv_scores"].items()}
         policy.cv_predictions_ = None
+        policy.cv_rows_ = np.zeros(0, dtype=np.int64)
         policy.model_ = model_from_dict(d["model"])
         policy.fit_seconds_ = 0.0
         return policy

@@ -63,37 +63,70 @@ class BeliefView:
             quiet_more=u_more["nothingSaid"],
         )
 
-    def question_unclear(self, sure: float) -> bool:
-        """Something was said about questions, but no reading reaches `sure`."""
-        return self.quiet_quest < sure and max(self.no_question, self.on, self.off) < sure
+    @classmethod
+    def of_posterior(cls, posterior: HasMarginals) -> BeliefView:
+        """From a `Posterior`'s feature vector when it has one (no dict building: the
+        teachers run on every turn of every simulated dialog), else from its marginals."""
+        names = getattr(posterior, "feature_names", None)
+        features = getattr(posterior, "features", None)
+        if names is None or features is None:
+            return cls.of(posterior.marginals)
+        index = _FEATURE_INDEX.get(id(names))
+        if index is None or index[0] is not names:
+            position = {n: i for i, n in enumerate(names)}
+            index = (names, [position[f] for f in _VIEW_FEATURES])
+            _FEATURE_INDEX[id(names)] = index
+        return cls(*(float(features[i]) for i in index[1]))
 
-    def more_unclear(self, sure: float) -> bool:
-        """Something was said about hearing more, but no reading reaches `sure`."""
-        return self.quiet_more < sure and max(self.more, self.stop) < sure
+    def question_unclear(self, sure: float, clear: float) -> bool:
+        """Something was probably said about questions (P(nothingSaid) < `sure`), but no
+        reading of it is clear (each < `clear`)."""
+        return self.quiet_quest < sure and max(self.no_question, self.on, self.off) < clear
+
+    def more_unclear(self, sure: float, clear: float) -> bool:
+        """Something was probably said about hearing more, but no reading is clear."""
+        return self.quiet_more < sure and max(self.more, self.stop) < clear
+
+
+# The φ entries behind each BeliefView field, in field order (tracker feature names).
+_VIEW_FEATURES = (
+    "g_more'=true",
+    "u_quest'=onTopic",
+    "u_quest'=offTopic",
+    "u_quest'=noQuestion",
+    "u_quest'=nothingSaid",
+    "u_more'=more",
+    "u_more'=noMore",
+    "u_more'=nothingSaid",
+)
+_FEATURE_INDEX: dict[int, tuple[object, list[int]]] = {}
 
 
 class Teacher:
     """Base of the scripted teachers: `decide(posterior, previous_act) -> act`.
 
-    Thresholds (class attributes): a belief >= ``SURE`` (0.5) counts as heard; interest
-    >= ``INTERESTED`` counts as sure interest and < ``BORED`` as sure boredom.
+    Thresholds (class attributes): a belief >= ``SURE`` (0.5) counts as heard; an
+    utterance is *clear* when one reading reaches ``CLEAR`` (0.8); interest >=
+    ``INTERESTED`` counts as sure interest and < ``BORED`` as sure boredom.
     """
 
     name = "teacher"
     SURE = 0.5
+    CLEAR = 0.8
     INTERESTED = 0.7
     BORED = 0.35
 
     def __init__(self, domain: Domain | None = None) -> None:
         self.domain = domain if domain is not None else load_domain("museum")
+        self._summary = {a: self.domain.summary_name_of(a) for a in self.domain.system_act_names}
 
     def previous_summary(self, previous_act: str | None) -> str | None:
         """The summary act (state of node `a`) of the previous act; None at the start."""
-        return None if previous_act is None else self.domain.summary_name_of(previous_act)
+        return None if previous_act is None else self._summary[previous_act]
 
     def decide(self, posterior: HasMarginals, previous_act: str | None) -> str:
         """The act this teacher wants next, given b_{t-1} and the previous act."""
-        return self.rule(BeliefView.of(posterior.marginals), self.previous_summary(previous_act))
+        return self.rule(BeliefView.of_posterior(posterior), self.previous_summary(previous_act))
 
     def rule(self, b: BeliefView, prev: str | None) -> str:
         raise NotImplementedError
@@ -110,7 +143,7 @@ class Teacher:
         """
         if prev == "ask_repeat":
             return False
-        return b.question_unclear(self.SURE) or b.more_unclear(self.SURE)
+        return b.question_unclear(self.SURE, self.CLEAR) or b.more_unclear(self.SURE, self.CLEAR)
 
     def answer_politely(self, b: BeliefView) -> str | None:
         """Answer a heard question (P(onTopic) or P(offTopic) >= 0.5) of either kind."""
@@ -131,7 +164,7 @@ class PoliteTeacher(Teacher):
     1. First turn: ``present``.
     2. Speech unclear, and the previous act was not ``ask_repeat``: ``ask_repeat``.
        Unclear = P(u_quest = nothingSaid) < 0.5 and each of noQuestion, onTopic,
-       offTopic < 0.5; or P(u_more = nothingSaid) < 0.5 and each of more, noMore < 0.5.
+       offTopic < 0.8; or P(u_more = nothingSaid) < 0.5 and each of more, noMore < 0.8.
     3. P(onTopic) >= 0.5: ``respond_on-topic``; P(offTopic) >= 0.5: ``respond_off-topic``.
     4. interest >= 0.7: ``resume_present`` after an answer, else ``present``.
     5. 0.35 <= interest < 0.7 and the previous act was not ``offer_more``: ``offer_more``.
@@ -180,7 +213,7 @@ class StrictTeacher(Teacher):
             return "refuse_answer"
         if b.on >= self.SURE:
             return "respond_on-topic" if permitted else "refuse_answer"
-        if b.question_unclear(self.SURE) and not permitted:
+        if b.question_unclear(self.SURE, self.CLEAR) and not permitted:
             return "refuse_answer"
         if self.unclear_speech(b, prev):
             return "ask_repeat"

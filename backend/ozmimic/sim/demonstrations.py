@@ -76,10 +76,20 @@ def record_demonstrations(
 
 
 def sample_teacher_dialogs(
-    teacher: Labeler, model: DialogModel, rng: np.random.Generator, n: int, max_turns: int = 30
+    teacher: Labeler,
+    model: DialogModel,
+    rng: np.random.Generator,
+    n: int,
+    max_turns: int = 30,
+    recognizer_mode: str | None = "nbest",
 ) -> list[LabeledDialog]:
-    """Step 3: dialogs sampled from θ with the teacher choosing every act."""
-    env = ModelEnvironment(model, rng)
+    """Step 3: dialogs sampled from θ with the teacher choosing every act.
+
+    With a `recognizer_mode`, sampled user actions are heard through a `Recognizer`
+    (as the robot hears real users); None reports the sampled observations (hard).
+    """
+    recognizer = None if recognizer_mode is None else Recognizer(rng, mode=recognizer_mode)
+    env = ModelEnvironment(model, rng, recognizer)
     tracker = BeliefTracker(model)
     return [
         run_dialog(env, i + 1, tracker, teacher, None, 1.0, rng, max_turns=max_turns).dialog
@@ -111,7 +121,7 @@ def demonstrate(
     result: RetrainResult | None = None
     for round_number in range(1, config.max_rounds + 1):
         sampled = sample_teacher_dialogs(
-            teacher, model, rng, config.sampled_per_round, config.max_turns
+            teacher, model, rng, config.sampled_per_round, config.max_turns, recognizer_mode
         )
         dataset.extend(sampled)
         result = retrain(dataset, hand_model, config.retrain)

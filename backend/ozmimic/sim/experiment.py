@@ -34,7 +34,7 @@ from ozmimic.learning.lifelong import (
 )
 from ozmimic.learning.retrain import RetrainConfig, learn_model
 from ozmimic.policy import ImitationPolicy, get_teacher
-from ozmimic.sim.demonstrations import DemonstrationConfig, demonstrate
+from ozmimic.sim.demonstrations import DemonstrationConfig, demonstrate, sample_teacher_dialogs
 from ozmimic.sim.environment import SimulatedEnvironment
 from ozmimic.sim.recognizer import Recognizer
 from ozmimic.sim.users import UserSchedule, make_user
@@ -79,6 +79,8 @@ class ExperimentConfig:
     demo_sampled_per_round: int = 40
     demo_rounds: int = 3
     oracle_dialogs: int = 80
+    candidates: tuple[str, ...] = ("linear_svm", "random_forest")
+    sampled_dialogs: int = 80  # per retraining, from θ_i, for the classifier only
     table_folds: int = 10
     recognizer_mode: str = "nbest"
     max_turns: int = 30
@@ -91,7 +93,10 @@ class ExperimentConfig:
 
     def retrain_config(self, learn: bool) -> RetrainConfig:
         return RetrainConfig(
-            learn_model=learn, em_max_iter=self.em_max_iter, random_state=self.seed
+            learn_model=learn,
+            em_max_iter=self.em_max_iter,
+            random_state=self.seed,
+            candidates=self.candidates,
         )
 
 
@@ -216,6 +221,20 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
     )
     retrain_config = config.retrain_config(learn=variant == "dynamic")
     retrain_config.relabel = teacher
+    if config.sampled_dialogs:
+        sampling_rng = np.random.default_rng([config.seed, TEACHER_NAMES.index(teacher_name), 3])
+
+        def augment(model: DialogModel) -> list[LabeledDialog]:
+            return sample_teacher_dialogs(
+                teacher,
+                model,
+                sampling_rng,
+                config.sampled_dialogs,
+                config.max_turns,
+                config.recognizer_mode,
+            )
+
+        retrain_config.augment = augment
     lifelong = LifelongConfig(
         n_dialogs=config.n_dialogs,
         dialogs_per_iteration=config.dialogs_per_iteration,
@@ -251,12 +270,14 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
             }
         )
         if it.dialogs_done in config.table_dialogs and result.dataset is not None:
+            extra = result.extra_dataset
             tables[it.dialogs_done] = cross_validated_metrics(
                 result.policy,
                 result.dataset.X,
                 result.dataset.y,
                 folds=config.table_folds,
                 random_state=config.seed,
+                extra=None if extra is None else (extra.X, extra.y),
             )
 
     with threadpool_limits(1):

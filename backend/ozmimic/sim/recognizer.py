@@ -26,6 +26,16 @@ CONFUSABLE: dict[str, tuple[str, ...]] = {
     "ask_off-topic": ("ask_on-topic", "affirm"),
 }
 SPOKEN_ACTS = tuple(CONFUSABLE)
+# The readings an unsure recogniser hesitates between: ones that *mean* different things
+# (yes vs no, on- vs off-topic), not synonyms.
+UNSURE_BETWEEN: dict[str, tuple[str, str]] = {
+    "affirm": ("negate", "ask_on-topic"),
+    "negate": ("affirm", "ask_off-topic"),
+    "request_more": ("request_stop", "ask_on-topic"),
+    "request_stop": ("request_more", "ask_off-topic"),
+    "ask_on-topic": ("ask_off-topic", "negate"),
+    "ask_off-topic": ("ask_on-topic", "affirm"),
+}
 
 
 @dataclass
@@ -56,40 +66,43 @@ class Recognizer:
         if self.mode not in ("hard", "nbest"):
             raise ValueError(f"mode must be 'hard' or 'nbest', not {self.mode!r}")
 
-    def _heard(self, act: str) -> tuple[str, bool]:
-        """The top hypothesis and whether it is right."""
+    def _heard(self, act: str, clear: bool = True) -> tuple[str, bool]:
+        """The top hypothesis and whether it is right (mumbling halves the accuracy)."""
         if act == "silence":
             if self.rng.random() < self.silence_false_alarm:
                 return str(self.rng.choice(SPOKEN_ACTS)), False
             return "silence", True
         if self.rng.random() < self.missed_speech:
             return "silence", False
-        if self.rng.random() < self.word_accuracy:
+        if self.rng.random() < (self.word_accuracy if clear else self.word_accuracy / 2):
             return act, True
         alternatives = CONFUSABLE[act]
         return (alternatives[0] if self.rng.random() < 0.8 else alternatives[1]), False
 
-    def _nbest(self, top: str, correct: bool, act: str) -> dict[str, float]:
+    def _nbest(self, top: str, correct: bool, act: str, clear: bool = True) -> dict[str, float]:
         """Confidences are bimodal, as a recogniser's usually are: most hypotheses are
-        *clear* (top confidence 0.75–0.99); a misrecognition, a false alarm, and a few
-        right hypotheses are *unsure* (top confidence 0.3–0.45, a close runner-up)."""
+        *clear* (top confidence 0.8–0.99); a misrecognition, a false alarm, and a few
+        right hypotheses are *unsure* (three readings, the top one at 0.34–0.42)."""
         if top == "silence":
             return {"silence": 1.0} if correct else {"silence": 0.7, act: 0.3}
         unsure_p = self.unsure_when_right if correct else self.unsure_when_wrong
+        if not clear:
+            unsure_p = 1.0
         if self.rng.random() < unsure_p:
-            confidence = float(self.rng.uniform(0.3, 0.45))
-            runner_share = float(self.rng.uniform(0.6, 0.9))
+            # Speech was detected, but three readings of it are about equally likely.
+            others = [a for a in (act, *UNSURE_BETWEEN[top]) if a not in (top, "silence")]
+            confidence = float(self.rng.uniform(0.34, 0.42))
+            dist = {top: confidence, others[0]: confidence * float(self.rng.uniform(0.75, 0.95))}
+            dist[others[1]] = confidence * float(self.rng.uniform(0.4, 0.7))
         else:
-            confidence = 0.75 + 0.24 * float(self.rng.beta(5, 1.5))
-            runner_share = 0.8
-        runner_up = CONFUSABLE[top][0] if correct else act
-        if runner_up in (top, "silence"):
-            runner_up = CONFUSABLE[top][1]
-        rest = 1.0 - confidence
-        dist = {top: confidence, runner_up: rest * runner_share}
-        dist["silence"] = dist.get("silence", 0.0) + rest * (1.0 - runner_share)
+            runner_up = CONFUSABLE[top][0] if correct else act
+            if runner_up in (top, "silence"):
+                runner_up = CONFUSABLE[top][1]
+            confidence = 0.8 + 0.19 * float(self.rng.beta(5, 1.5))
+            dist = {top: confidence, runner_up: (1.0 - confidence) * 0.8}
+            dist["silence"] = max(1.0 - sum(dist.values()), 0.0)
         total = sum(dist.values())
-        return {k: v / total for k, v in dist.items()}
+        return {k: v / total for k, v in dist.items() if v > 0.0}
 
     def _attention(self, attentive: bool) -> bool | float:
         if self.mode == "hard":
@@ -100,9 +113,9 @@ class Recognizer:
 
     def observe(self, reaction: UserReaction, system_act: str) -> Evidence:
         """The evidence the robot posts after executing `system_act`."""
-        top, correct = self._heard(reaction.act)
+        top, correct = self._heard(reaction.act, reaction.clear)
         if self.mode == "hard":
             user_act: str | dict[str, float] = top
         else:
-            user_act = self._nbest(top, correct, reaction.act)
+            user_act = self._nbest(top, correct, reaction.act, reaction.clear)
         return Evidence(user_act=user_act, attention=self._attention(reaction.attentive))

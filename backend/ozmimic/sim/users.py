@@ -25,7 +25,7 @@ USER_TYPES = ("interested", "passive", "chatter")
 
 @dataclass(frozen=True)
 class UserProfile:
-    """The behaviour of one kind of visitor: 17 probabilities and 3 preference ranges.
+    """The behaviour of one kind of visitor: 18 probabilities and 3 preference ranges.
 
     "Interested" below means: has not yet heard as much as it wants; "bored" means
     fulfilled. Every `p_*` field is a probability in [0, 1].
@@ -52,6 +52,7 @@ class UserProfile:
     p_repeat_when_asked: float  # repeats the last utterance when asked to rephrase
     p_follow_up: float  # asks the next question right after an answer
     p_drop_questions_when_bored: float  # forgets remaining questions once fulfilled
+    p_mumble: float = 0.1  # speaks so quietly or hesitantly that recognition is unsure
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -145,10 +146,12 @@ PROFILES: dict[str, UserProfile] = {
 
 @dataclass(frozen=True)
 class UserReaction:
-    """What the user really did after a system act: one user act, and attention."""
+    """What the user really did after a system act: one user act, attention, and
+    whether it was said clearly (a mumbled utterance leaves the recogniser unsure)."""
 
     act: str
     attentive: bool
+    clear: bool = True
 
 
 class SimulatedUser:
@@ -247,7 +250,8 @@ class SimulatedUser:
         attentive = self._chance(
             p.p_attention_bored if self.fulfilled else p.p_attention_interested
         )
-        return UserReaction(act=act, attentive=attentive)
+        clear = act == "silence" or not self._chance(p.p_mumble)
+        return UserReaction(act=act, attentive=attentive, clear=clear)
 
 
 class MixtureUser:

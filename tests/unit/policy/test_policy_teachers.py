@@ -118,3 +118,22 @@ def test_teachers_only_see_the_summary_of_the_previous_act() -> None:
 def test_unknown_teacher_is_refused() -> None:
     with pytest.raises(ValueError, match="unknown teacher"):
         get_teacher("rude")
+
+
+def test_fast_belief_view_equals_the_marginals_view() -> None:
+    from ozmimic.belief import BeliefTracker, DialogModel, Evidence
+    from ozmimic.domain import load_domain
+    from ozmimic.policy.teachers import BeliefView
+
+    tracker = BeliefTracker(DialogModel.from_domain(load_domain("museum")))
+    state = tracker.initial_state()
+    posts = [tracker.posterior(state)]
+    for act, heard in [
+        ("present", {"ask_on-topic": 0.4, "ask_off-topic": 0.35, "negate": 0.25}),
+        ("offer_more", "affirm"),
+        ("offer_questions", {"negate": 0.9, "silence": 0.1}),
+    ]:
+        state, post = tracker.update(state, act, Evidence(user_act=heard, attention=0.3))
+        posts.append(post)
+    for post in posts:
+        assert BeliefView.of_posterior(post) == BeliefView.of(post.marginals)

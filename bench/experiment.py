@@ -1,0 +1,51 @@
+"""Wall time of the paper's full experiment (3 teachers × static/dynamic × 500 dialogs).
+
+Baseline in the same run: the sum of the per-run CPU-bound job times, i.e. what one
+process would take; the ratio is the parallel speed-up on this machine's cores. The
+last line is the headline: the experiment's wall time (goal: < 180 s on 2 cores).
+
+    .venv/bin/python bench/experiment.py [--out DIR] [--jobs N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from ozmimic.sim.experiment import ExperimentConfig, run_experiment
+from ozmimic.sim.report import passive_finding, write_report
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--jobs", type=int, default=2)
+    args = parser.parse_args()
+    started = time.perf_counter()
+    result = run_experiment(
+        ExperimentConfig(n_jobs=args.jobs),
+        progress=lambda s: print(f"{time.perf_counter() - started:7.1f} s  {s}", flush=True),
+    )
+    wall = time.perf_counter() - started
+    out = args.out or Path(tempfile.mkdtemp(prefix="ozmimic-experiment-"))
+    write_report(result, out)
+    serial = sum(p["seconds"] for p in result.preparations.values()) + sum(
+        r["seconds"] for r in result.runs
+    )
+    for run in result.runs:
+        print(f"{run['teacher']:>9} {run['variant']:<8} {run['seconds']:6.1f} s")
+    finding = passive_finding(result)
+    if finding:
+        a = finding["mean_after_horizon"]
+        print(
+            f"passive subset after the switch: static {a['static']:.2f}, dynamic {a['dynamic']:.2f}"
+        )
+    print(f"outputs in {out}")
+    print(f"sum of job times {serial:.1f} s; parallel speed-up {serial / wall:.2f}x")
+    print(f"experiment wall time (3 teachers x static/dynamic x 500 dialogs): {wall:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
