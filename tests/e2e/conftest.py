@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 from playwright.sync_api import Browser, Page, expect, sync_playwright
-from tests.e2e.helpers import Rest, Robot
+from tests.e2e.helpers import Rest, Robot, teach
 from tests.fixtures.database import fresh_database
 from tests.fixtures.live_server import LiveServer
 from tests.fixtures.seeding import seed_accounts
@@ -57,8 +57,8 @@ def page(browser: Browser, request: pytest.FixtureRequest) -> Iterator[Page]:
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    """One real server per test module (starting one costs seconds); tests that stop or
-    restart the server use the per-test `live_server` instead."""
+    """One real server per test module (starting one costs seconds; each test opens its own
+    dialogs); tests that stop or restart a server use the per-test `live_server`."""
     directory = tmp_path_factory.mktemp("console-server")
     with fresh_database("sqlite", directory) as url:
         live = LiveServer(url, seed_accounts(url), directory / "server.log")
@@ -79,6 +79,18 @@ def wizard_of(server: LiveServer) -> Rest:
 
 def admin_of(server: LiveServer) -> Rest:
     return Rest(server.url, server.admin_token)
+
+
+# The teacher the suggestion tests train the policy on: present, then offer more, then end.
+TEACHER_SCRIPT = ["present", "offer_more", "end"]
+
+
+@pytest.fixture(scope="module")
+def trained(server: LiveServer) -> LiveServer:
+    """The shared server with a policy learned from a consistent teacher's dialogs."""
+    teach(robot_of(server), wizard_of(server), dialogs=4, script=TEACHER_SCRIPT)
+    admin_of(server).ok("POST", "/api/v1/models/retrain", json={})
+    return server
 
 
 def log_in(page: Page, base_url: str, username: str, password: str, path: str = "/") -> None:

@@ -5,27 +5,15 @@ from __future__ import annotations
 import os
 import time
 
-import pytest
 from playwright.sync_api import Page, expect
-from tests.e2e.conftest import ARTIFACTS, ROOT, admin_of, log_in, open_console, robot_of, wizard_of
-from tests.e2e.helpers import LongPoll, teach
+from tests.e2e.conftest import ARTIFACTS, ROOT, log_in, open_console, robot_of, wizard_of
+from tests.e2e.helpers import LongPoll
 from tests.fixtures.live_server import LiveServer
-
-# The teacher the suggestion tests train the policy on: present, then offer more, then end.
-SCRIPT = ["present", "offer_more", "end"]
 
 
 def belief_p(page: Page, variable: str, state: str) -> float:
     bar = page.locator(f".belief-var[data-variable='{variable}'] [data-state='{state}']")
     return float(bar.get_attribute("data-p") or "nan")
-
-
-@pytest.fixture(scope="module")
-def trained(server: LiveServer) -> LiveServer:
-    """The module's server with a policy learned from a consistent teacher."""
-    teach(robot_of(server), wizard_of(server), dialogs=4, script=SCRIPT)
-    admin_of(server).ok("POST", "/api/v1/models/retrain", json={})
-    return server
 
 
 def test_live_dialog_list_belief_bars_and_a_click_reaching_the_robot(

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 from playwright.sync_api import Page, expect
-from tests.e2e.conftest import ROOT, admin_of, log_in, open_console, robot_of, wizard_of
+from tests.e2e.conftest import ROOT, log_in, open_console, robot_of, wizard_of
 from tests.e2e.demo_server import DemoServer, demo_server
-from tests.e2e.helpers import LongPoll, teach
+from tests.e2e.helpers import LongPoll
 from tests.fixtures.live_server import LiveServer
 
 
@@ -44,23 +44,16 @@ def _supervise(page: Page, settings: dict[str, object]) -> None:
     page.add_init_script(f"localStorage.setItem('ozmimic.autonomy.v1', {value})")
 
 
-@pytest.fixture(scope="module")
-def taught(server: LiveServer) -> LiveServer:
-    teach(robot_of(server), wizard_of(server), dialogs=4, script=["present", "offer_more", "end"])
-    admin_of(server).ok("POST", "/api/v1/models/retrain", json={})
-    return server
-
-
 def test_supervised_autonomy_executes_the_suggestion_after_a_visible_countdown(
-    page: Page, taught: LiveServer
+    page: Page, trained: LiveServer
 ) -> None:
-    robot = robot_of(taught)
+    robot = robot_of(trained)
     _supervise(page, {"supervised": True, "countdownMs": 1500, "neverAuto": ["end"]})
     dialog = robot.open_dialog()
     suggested = dialog["suggestion"]["action"]
     assert suggested != "end"
     poll = LongPoll(robot, dialog["id"])
-    open_console(page, taught, dialog["id"])
+    open_console(page, trained, dialog["id"])
     countdown = page.get_by_role("timer")
     expect(countdown).to_have_attribute("data-action", suggested)
     expect(countdown).to_contain_text("executes in")
@@ -69,23 +62,23 @@ def test_supervised_autonomy_executes_the_suggestion_after_a_visible_countdown(
     expect(page.locator(f".act-button[data-act='{suggested}'][data-status='executed']")).to_be_visible()
 
 
-def test_never_auto_acts_wait_for_a_click(page: Page, taught: LiveServer) -> None:
-    robot = robot_of(taught)
+def test_never_auto_acts_wait_for_a_click(page: Page, trained: LiveServer) -> None:
+    robot = robot_of(trained)
     dialog = robot.open_dialog()
     suggested = dialog["suggestion"]["action"]
     _supervise(page, {"supervised": True, "countdownMs": 800, "neverAuto": [suggested]})
-    open_console(page, taught, dialog["id"])
+    open_console(page, trained, dialog["id"])
     expect(page.locator(".countdown.idle")).to_contain_text("never auto-executed")
     page.wait_for_timeout(1500)
     assert robot.next_action(dialog["id"], wait=0) is None
     expect(page.get_by_role("timer")).to_have_count(0)
 
 
-def test_escape_holds_the_countdown(page: Page, taught: LiveServer) -> None:
-    robot = robot_of(taught)
+def test_escape_holds_the_countdown(page: Page, trained: LiveServer) -> None:
+    robot = robot_of(trained)
     dialog = robot.open_dialog()
     _supervise(page, {"supervised": True, "countdownMs": 2500, "neverAuto": []})
-    open_console(page, taught, dialog["id"])
+    open_console(page, trained, dialog["id"])
     expect(page.get_by_role("timer")).to_be_visible()
     page.locator("body").press("Escape")
     expect(page.get_by_role("timer")).to_have_count(0)
@@ -93,13 +86,13 @@ def test_escape_holds_the_countdown(page: Page, taught: LiveServer) -> None:
     assert robot.next_action(dialog["id"], wait=0) is None
 
 
-def test_dagger_policy_turn_the_click_becomes_the_label(page: Page, taught: LiveServer) -> None:
-    robot, wizard = robot_of(taught), wizard_of(taught)
+def test_dagger_policy_turn_the_click_becomes_the_label(page: Page, trained: LiveServer) -> None:
+    robot, wizard = robot_of(trained), wizard_of(trained)
     dialog = robot.open_dialog(mode="dagger", beta=0.0)  # β = 0: the policy acts every turn
     suggested = dialog["suggestion"]["action"]
     action = robot.next_action(dialog["id"], wait=5)
     assert action is not None and action["source"] == "policy" and action["action"] == suggested
-    open_console(page, taught, dialog["id"])
+    open_console(page, trained, dialog["id"])
     expect(page.locator(".dagger-turn")).to_contain_text("the policy acts this turn")
 
     other = "ask_repeat" if suggested != "ask_repeat" else "present"

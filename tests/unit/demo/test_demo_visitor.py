@@ -4,14 +4,27 @@ from __future__ import annotations
 
 import time
 import uuid
-from pathlib import Path
+from collections.abc import Iterator
 
 import httpx
 import pytest
-from tests.e2e.demo_server import demo_server
+from tests.e2e.demo_server import DemoServer, demo_server
 
 from ozmimic.belief import Evidence
 from ozmimic.demo.service import observation_body
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[DemoServer]:
+    """One real server for the module: every test starts its own demo robots on it."""
+    with demo_server(tmp_path_factory.mktemp("demo")) as running:
+        yield running
+
+
+def _as(server: DemoServer, token: str) -> httpx.Client:
+    return httpx.Client(
+        base_url=server.url, headers={"Authorization": f"Bearer {token}"}, timeout=30
+    )
 
 
 def test_observation_body_turns_an_nbest_dict_into_the_contract_list() -> None:
@@ -60,74 +73,61 @@ def _wait_for_turn(client: httpx.Client, dialog_id: int, turn: int) -> dict[str,
 
 @pytest.mark.parametrize("user_type", ["interested", "mixture"])
 def test_a_demo_visitor_answers_every_executed_act_until_the_end(
-    tmp_path: Path, user_type: str
+    server: DemoServer, user_type: str
 ) -> None:
-    with demo_server(tmp_path) as server:
-        wizard = httpx.Client(
-            base_url=server.url,
-            headers={"Authorization": f"Bearer {server.credentials.wizard_token}"},
-            timeout=30,
-        )
-        demo = _start(wizard, user_type=user_type, pace_seconds=0, seed=7)
-        assert demo["user_type"] == user_type and demo["status"] == "running", demo
-        dialog_id = demo["dialog_id"]
+    wizard = _as(server, server.credentials.wizard_token)
+    demo = _start(wizard, user_type=user_type, pace_seconds=0, seed=7)
+    assert demo["user_type"] == user_type and demo["status"] == "running", demo
+    dialog_id = demo["dialog_id"]
 
-        for turn, act in enumerate(["present", "offer_more", "present", "end"], start=1):
-            _decide(wizard, dialog_id, turn, act)
-            detail = _wait_for_turn(wizard, dialog_id, turn + 1)
-        assert detail["status"] == "ended"
-        turns = detail["turns"]
-        assert [t["act"] for t in turns] == ["present", "offer_more", "present", "end"]
-        # Every executed act got an observation from the simulated visitor's recogniser.
-        assert all(t["observation"] and "user_act" in t["observation"] for t in turns)
-        assert detail["robot"] == demo["robot"] and detail["metadata"]["user_type"] == user_type
+    for turn, act in enumerate(["present", "offer_more", "present", "end"], start=1):
+        _decide(wizard, dialog_id, turn, act)
+        detail = _wait_for_turn(wizard, dialog_id, turn + 1)
+    assert detail["status"] == "ended"
+    turns = detail["turns"]
+    assert [t["act"] for t in turns] == ["present", "offer_more", "present", "end"]
+    # Every executed act got an observation from the simulated visitor's recogniser.
+    assert all(t["observation"] and "user_act" in t["observation"] for t in turns)
+    assert detail["robot"] == demo["robot"] and detail["metadata"]["user_type"] == user_type
 
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline:
-            listed = wizard.get("/api/v1/demo/visitors").json()
-            if listed and listed[0]["status"] == "finished":
-                break
-            time.sleep(0.05)
-        assert listed[0]["status"] == "finished" and listed[0]["turns"] == 4
-        # The demo's robot token dies with it.
-        admin = httpx.Client(
-            base_url=server.url,
-            headers={"Authorization": f"Bearer {server.credentials.admin_token}"},
-        )
-        tokens = [t for t in admin.get("/api/v1/tokens").json() if t["robot"] == demo["robot"]]
-        assert len(tokens) == 1 and tokens[0]["revoked_at"] is not None
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        finished = wizard.get(f"/api/v1/demo/visitors/{demo['id']}").json()
+        if finished["status"] == "finished":
+            break
+        time.sleep(0.05)
+    assert finished["status"] == "finished" and finished["turns"] == 4
+    assert demo["id"] in [d["id"] for d in wizard.get("/api/v1/demo/visitors").json()]
+    # The demo's robot token dies with it.
+    admin = _as(server, server.credentials.admin_token)
+    tokens = [t for t in admin.get("/api/v1/tokens").json() if t["robot"] == demo["robot"]]
+    assert len(tokens) == 1 and tokens[0]["revoked_at"] is not None
 
 
-def test_a_robot_token_cannot_start_a_demo(tmp_path: Path) -> None:
-    with demo_server(tmp_path) as server:
-        response = httpx.post(
-            f"{server.url}/api/v1/demo/visitors",
-            json={"user_type": "passive"},
-            headers={"Authorization": f"Bearer {server.credentials.robot_token}"},
-        )
-        assert response.status_code == 403
-        unknown = httpx.post(
-            f"{server.url}/api/v1/demo/visitors",
-            json={"user_type": "grumpy"},
-            headers={"Authorization": f"Bearer {server.credentials.wizard_token}"},
-        )
-        assert unknown.status_code == 422 and "user_type" in unknown.text
+def test_a_robot_token_cannot_start_a_demo(server: DemoServer) -> None:
+    response = httpx.post(
+        f"{server.url}/api/v1/demo/visitors",
+        json={"user_type": "passive"},
+        headers={"Authorization": f"Bearer {server.credentials.robot_token}"},
+    )
+    assert response.status_code == 403
+    unknown = httpx.post(
+        f"{server.url}/api/v1/demo/visitors",
+        json={"user_type": "grumpy"},
+        headers={"Authorization": f"Bearer {server.credentials.wizard_token}"},
+    )
+    assert unknown.status_code == 422 and "user_type" in unknown.text
 
 
-def test_seeded_demo_visitors_behave_the_same(tmp_path: Path) -> None:
+def test_seeded_demo_visitors_behave_the_same(server: DemoServer) -> None:
     """Same seed, same acts → same observations (the demo is reproducible for a tutorial)."""
     observations = []
     for _ in range(2):
-        with demo_server(tmp_path / str(len(observations))) as server:
-            wizard = httpx.Client(
-                base_url=server.url,
-                headers={"Authorization": f"Bearer {server.credentials.wizard_token}"},
-                timeout=30,
-            )
-            demo = _start(wizard, user_type="chatter", pace_seconds=0, seed=11)
-            for turn, act in enumerate(["present", "offer_questions"], start=1):
-                _decide(wizard, demo["dialog_id"], turn, act)
-                detail = _wait_for_turn(wizard, demo["dialog_id"], turn + 1)
-            observations.append([t["observation"] for t in detail["turns"][:2]])
+        wizard = _as(server, server.credentials.wizard_token)
+        demo = _start(wizard, user_type="chatter", pace_seconds=0, seed=11)
+        for turn, act in enumerate(["present", "offer_questions"], start=1):
+            _decide(wizard, demo["dialog_id"], turn, act)
+            detail = _wait_for_turn(wizard, demo["dialog_id"], turn + 1)
+        observations.append([t["observation"] for t in detail["turns"][:2]])
     assert observations[0] == observations[1]
     assert all(o is not None for o in observations[0])
