@@ -158,3 +158,16 @@ def test_a_click_while_the_server_restarts_is_sent_once_after_reconnect(
     assert detail["turn"] == 2
     assert detail["turns"][0]["act"] == "offer_more"
     assert detail["turns"][1]["act"] is None
+
+
+def test_a_researcher_watches_but_cannot_decide(page: Page, server: LiveServer) -> None:
+    robot = robot_of(server)
+    dialog = robot.open_dialog()
+    credentials = server.credentials
+    log_in(page, server.url, credentials.researcher_username, credentials.researcher_password)
+    page.locator(f".dialog-list [data-dialog='{dialog['id']}']").click()
+    expect(page.get_by_role("note")).to_contain_text("Watching only")
+    expect(page.locator("[data-button='present_history']")).to_be_disabled()
+    page.locator("body").press("p")
+    page.wait_for_timeout(500)
+    assert robot.next_action(dialog["id"], wait=0) is None

@@ -223,6 +223,7 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
           connection={connection}
           initialBelief={initialBelief}
           notice={notice}
+          canAct={me.role === "wizard" || me.role === "admin"}
           onDecide={decide}
           onReason={giveReason}
           onMode={changeMode}

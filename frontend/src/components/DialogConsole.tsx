@@ -24,6 +24,8 @@ export interface DialogConsoleProps {
   connection: ConnectionState;
   initialBelief: Belief | null;
   notice: string | null;
+  /** Only wizards (and admins) decide; a researcher's console watches. */
+  canAct: boolean;
   onDecide: (button: PanelButtonView, auto: boolean) => void;
   onReason: (reason: string) => void;
   onMode: (mode: Mode, beta: number | null) => void;
@@ -36,7 +38,17 @@ function isTextField(target: EventTarget | null): boolean {
 }
 
 /** Everything about the watched dialog: status, suggestion, panel, belief, timeline. */
-export function DialogConsole({ domain, state, connection, initialBelief, notice, onDecide, onReason, onMode }: DialogConsoleProps) {
+export function DialogConsole({
+  domain,
+  state,
+  connection,
+  initialBelief,
+  notice,
+  canAct,
+  onDecide,
+  onReason,
+  onMode,
+}: DialogConsoleProps) {
   const dialog = state.dialog;
   const keys = useMemo(() => shortcutMap(domain), [domain]);
   const [settings, setSettings] = useState<AutonomySettings>(() =>
@@ -48,7 +60,9 @@ export function DialogConsole({ domain, state, connection, initialBelief, notice
   const turnKey = dialog ? `${dialog.id}:${dialog.turn}:${dialog.suggestion?.action ?? ""}` : "";
   if (shownAt.current?.key !== turnKey) shownAt.current = { key: turnKey, at: Date.now() };
 
-  const plan = planCountdown(dialog, state.click, settings, shownAt.current.at, cancelledTurn);
+  const plan = canAct
+    ? planCountdown(dialog, state.click, settings, shownAt.current.at, cancelledTurn)
+    : ({ none: "off" } as const);
   const firstButtonOf = useCallback(
     (act: string) => domain.panel.flatMap((g) => g.buttons).find((b) => b.act === act) ?? null,
     [domain],
@@ -64,7 +78,7 @@ export function DialogConsole({ domain, state, connection, initialBelief, notice
   useEffect(() => {
     const onKey = (e: KeyboardEvent) => {
       const current = stateRef.current.dialog;
-      if (!current) return;
+      if (!current || !canAct) return;
       if (e.key === "Escape") {
         setCancelledTurn(current.turn);
         return;
@@ -91,7 +105,7 @@ export function DialogConsole({ domain, state, connection, initialBelief, notice
     };
     document.addEventListener("keydown", onKey);
     return () => document.removeEventListener("keydown", onKey);
-  }, [keys, onDecide, firstButtonOf]);
+  }, [keys, onDecide, firstButtonOf, canAct]);
 
   if (!dialog) {
     return (
@@ -111,7 +125,12 @@ export function DialogConsole({ domain, state, connection, initialBelief, notice
           turn {dialog.turn}
           {dialog.done ? " · ended" : ""}
         </span>
-        <ModeSwitch mode={dialog.mode} beta={dialog.beta} disabled={dialog.done || connection !== "online"} onChange={onMode} />
+        <ModeSwitch
+          mode={dialog.mode}
+          beta={dialog.beta}
+          disabled={!canAct || dialog.done || connection !== "online"}
+          onChange={onMode}
+        />
       </header>
       {dialog.mode === "dagger" && !dialog.done && (
         <p class="dagger-turn" data-teacher-turn={String(currentTurn(dialog).teacherTurn)}>
@@ -121,6 +140,11 @@ export function DialogConsole({ domain, state, connection, initialBelief, notice
             : currentTurn(dialog).teacherTurn
               ? "your click runs this turn"
               : "waiting for the turn"}
+        </p>
+      )}
+      {!canAct && (
+        <p class="read-only" role="note">
+          Watching only: wizards decide (your role may label turns in the workbench).
         </p>
       )}
       {notice && (
@@ -156,7 +180,7 @@ export function DialogConsole({ domain, state, connection, initialBelief, notice
         suggestion={dialog.suggestion}
         click={state.click}
         turn={dialog.turn}
-        disabled={!canDecide(state)}
+        disabled={!canAct || !canDecide(state)}
         onDecide={(b) => onDecide(b, false)}
       />
       <div class="console-bottom">
