@@ -89,3 +89,20 @@ def test_browse_needs_a_person_and_unknown_dialog_is_404(api: Api) -> None:
     assert api.as_(None).get(f"{REVIEW}/dialogs").status_code == 401
     missing = researcher(api).get(f"{REVIEW}/dialogs/999999")
     assert missing.status_code == 404 and missing.json()["field"] == "dialog_id"
+
+
+def test_paging_a_sparse_filter_finds_every_match_between_gaps(api: Api) -> None:
+    ids = record_dialogs(api, 5)
+    reviewer = researcher(api)
+    for dialog_id in ids[::2]:
+        reviewer.post(f"{REVIEW}/dialogs/{dialog_id}/tags", json={"tag": "gt:sparse"})
+    reviewer.put(f"{REVIEW}/dialogs/{ids[1]}/turns/1/label", json={"label": None})
+    reviewer.put(f"{REVIEW}/dialogs/{ids[3]}/turns/2/label", json={"label": None})
+    pages = _all_pages(reviewer, limit=1, tag="gt:sparse")
+    assert [i for page in pages for i in page] == ids[::2][::-1]
+    pages = _all_pages(reviewer, limit=1, unlabeled="true")
+    assert [i for page in pages for i in page] == [ids[3], ids[1]]
+    both = reviewer.get(f"{REVIEW}/dialogs", params={"tag": "gt:sparse", "unlabeled": "true"})
+    assert both.json() == {"items": [], "next_cursor": None}
+    none = reviewer.get(f"{REVIEW}/dialogs", params={"tag": "gt:nothing"}).json()
+    assert none == {"items": [], "next_cursor": None}

@@ -15,7 +15,8 @@ from ozmimic.models.turn import Turn
 DIALOG_ROBOT_ID = Index("ix_dialogs_robot_id", Dialog.robot, Dialog.id)
 DIALOG_MODE_ID = Index("ix_dialogs_mode_id", Dialog.mode, Dialog.id)
 DIALOG_VERSION_ID = Index("ix_dialogs_model_version_id_id", Dialog.model_version_id, Dialog.id)
-DIALOG_CREATED_AT = Index("ix_dialogs_created_at", Dialog.created_at)
+# (created_at, id): the date filter's id bounds come from the index alone.
+DIALOG_CREATED_AT = Index("ix_dialogs_created_at_id", Dialog.created_at, Dialog.id)
 _UNLABELED = and_(Turn.label.is_(None), Turn.act.is_not(None))
 TURN_UNLABELED = Index(
     "ix_turns_unlabeled",

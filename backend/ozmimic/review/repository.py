@@ -87,11 +87,59 @@ class ReviewRepository:
     # ---- browsing ---------------------------------------------------------------------------
     def page(self, f: DialogFilter, before_id: int | None, limit: int) -> list[Any]:
         """One keyset page, newest first: rows with id < `before_id` (no OFFSET scans)."""
+        bounds = self.id_bounds(f)
+        if bounds is None:
+            return []
         query = select(*_SUMMARY_COLUMNS).where(*_conditions(f))
+        query = query.where(Dialog.id.between(*bounds))
         if before_id is not None:
             query = query.where(Dialog.id < before_id)
         query = query.order_by(Dialog.id.desc()).limit(limit)
         return list(self.session.execute(query).all())
+
+    def id_bounds(self, f: DialogFilter) -> tuple[int, int] | None:
+        """The id range the sparse filters' matches lie in (None: nothing matches).
+
+        Versions, dates, tags and unlabeled turns cluster in time, i.e. in id. Walking the
+        primary key backwards (the plan a LIMIT invites) from the newest dialog to an old
+        cluster reads every row in between; starting and stopping at the cluster's ends
+        costs two index probes per filter.
+        """
+        ranges: list[Any] = []
+        if f.model_version_id is not None:
+            ranges.append(
+                select(func.min(Dialog.id), func.max(Dialog.id)).where(
+                    Dialog.model_version_id == f.model_version_id
+                )
+            )
+        if f.created_from is not None or f.created_to is not None:
+            dated = [
+                c
+                for c in _conditions(
+                    DialogFilter(created_from=f.created_from, created_to=f.created_to)
+                )
+            ]
+            # `id + 0`: aggregate over the created_at index, not a primary key walk.
+            ranges.append(select(func.min(Dialog.id + 0), func.max(Dialog.id + 0)).where(*dated))
+        if f.tag is not None:
+            ranges.append(
+                select(func.min(DialogTag.dialog_id), func.max(DialogTag.dialog_id)).where(
+                    DialogTag.tag == f.tag
+                )
+            )
+        if f.unlabeled is True:
+            ranges.append(
+                select(func.min(Turn.dialog_id), func.max(Turn.dialog_id)).where(
+                    Turn.label.is_(None), Turn.act.is_not(None)
+                )
+            )
+        low, high = 0, 2**31 - 1
+        for query in ranges:
+            first, last = self.session.execute(query).one()
+            if first is None:
+                return None
+            low, high = max(low, int(first)), min(high, int(last))
+        return (low, high) if low <= high else None
 
     def dialog_ids(self, f: DialogFilter, limit: int | None = None) -> list[int]:
         """Ids matching the filter, oldest first (export and evaluation order)."""
