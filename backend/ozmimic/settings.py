@@ -38,6 +38,8 @@ class Settings(BaseSettings):
     cookie_secure: bool = False
     session_hours: float = 12.0
     max_body_bytes: int = Field(default=64 * 1024, ge=1024)
+    # The workbench's JSONL/CSV imports (/api/v1/review/import/...) may be this large.
+    import_max_bytes: int = Field(default=256 * 1024 * 1024, ge=1024)
     max_wait_seconds: float = Field(default=30.0, gt=0)
     login_max_failures: int = Field(default=5, ge=1)
     login_window_seconds: float = Field(default=60.0, gt=0)
