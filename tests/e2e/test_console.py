@@ -171,3 +171,15 @@ def test_a_researcher_watches_but_cannot_decide(page: Page, server: LiveServer) 
     page.locator("body").press("p")
     page.wait_for_timeout(500)
     assert robot.next_action(dialog["id"], wait=0) is None
+
+
+def test_enter_accepts_the_suggestion(page: Page, trained: LiveServer) -> None:
+    robot = robot_of(trained)
+    dialog = robot.open_dialog()
+    suggested = dialog["suggestion"]["action"]
+    open_console(page, trained, dialog["id"])
+    expect(page.locator(".suggestion")).to_have_attribute("data-suggested", suggested)
+    poll = LongPoll(robot, dialog["id"])
+    page.locator("body").press("Enter")
+    action = poll.join()
+    assert action is not None and action["action"] == suggested

@@ -1,0 +1,67 @@
+import { describe, expect, it } from "vitest";
+import { adaptEvent, adaptObservation } from "./adapt";
+
+describe("adaptObservation", () => {
+  it("reads a hard act, an n-best list, and boolean or soft attention", () => {
+    expect(adaptObservation({ user_act: "affirm", attention: true })).toEqual({
+      userActs: [{ action: "affirm", p: 1 }],
+      attention: 1,
+    });
+    expect(
+      adaptObservation({ user_act: [{ act: "negate", p: 0.6 }, { act: "silence", p: 0.4 }], attention: 0.25 }),
+    ).toEqual({ userActs: [{ action: "negate", p: 0.6 }, { action: "silence", p: 0.4 }], attention: 0.25 });
+    expect(adaptObservation({})).toEqual({ userActs: [], attention: null });
+    expect(adaptObservation(null)).toBeNull();
+  });
+});
+
+describe("adaptEvent", () => {
+  // Shapes as the service's EventBus.to_json() sends them.
+  const base = { id: "1-1", dialog_id: 7, turn: 3, robot: "robot-1", at: 0 };
+
+  it("maps a decision, keeping whether it executed and its label", () => {
+    const event = adaptEvent({
+      ...base,
+      type: "decision",
+      payload: { action: "present", speech_act: "present_history", source: "policy", executed: false, label: "end" },
+    });
+    expect(event).toEqual({
+      type: "decision",
+      dialogId: "7",
+      turn: 3,
+      action: "present",
+      speechAct: "present_history",
+      source: "policy",
+      label: "end",
+      executed: false,
+    });
+  });
+
+  it("maps an observation with its belief, and a suggestion with the dagger coin", () => {
+    const observation = adaptEvent({
+      ...base,
+      type: "observation",
+      payload: { observation: { user_act: "silence" }, belief: { g_more: { true: 0.4, false: 0.6 } }, done: false },
+    });
+    expect(observation).toMatchObject({ type: "observation", turn: 3, done: false, suggestion: null });
+    const suggestion = adaptEvent({
+      ...base,
+      turn: 4,
+      type: "suggestion",
+      payload: { suggestion: { action: "end", confidence: 0.9, ranking: [{ action: "end", p: 0.9 }] }, teacher_turn: true },
+    });
+    expect(suggestion).toMatchObject({ type: "suggestion", turn: 4, teacherTurn: true, suggestion: { action: "end" } });
+  });
+
+  it("reads the opened dialog from the payload, and ignores unknown or malformed events", () => {
+    const opened = adaptEvent({ ...base, type: "dialog.opened", payload: { dialog: { robot: "robot-1", mode: "dagger", turn: 1 } } });
+    expect(opened).toEqual({
+      type: "dialog.opened",
+      dialogId: "7",
+      summary: { id: "7", robot: "robot-1", mode: "dagger", turn: 1, done: false },
+    });
+    expect(adaptEvent({ ...base, type: "something.else", payload: {} })).toBeNull();
+    expect(adaptEvent(null)).toBeNull();
+    expect(adaptEvent({ payload: {} })).toBeNull();
+  });
+});
