@@ -15,7 +15,7 @@ from pydantic import BaseModel
 from ozmimic import __version__
 from ozmimic.auth.limiter import LoginRateLimiter
 from ozmimic.auth.router import router as auth_router
-from ozmimic.db.engine import make_engine, make_sessionmaker
+from ozmimic.db.engine import is_sqlite, make_engine, make_sessionmaker
 from ozmimic.db.migrate import project_root
 from ozmimic.dialogs.router import router as dialogs_router
 from ozmimic.domain import load_domain
@@ -73,8 +73,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         runtime.waiters.bind(loop)
         with runtime.sessionmaker.begin() as session:
             ensure_handcrafted_model(session, runtime.domain)
+        # Load the active model now: the first turns must not pay for it (while queued
+        # writers wait on the SQLite lock that the loading request holds).
+        with runtime.read_sessionmaker() as session:
+            runtime.models.get(session)
         app.state.runtime = runtime
         app.state.settings = settings
+        app.state.sqlite_writer_lock = asyncio.Lock() if is_sqlite(runtime.engine) else None
         app.state.sessionmaker = runtime.sessionmaker
         app.state.login_limiter = runtime.login_limiter
         from ozmimic.background import BackgroundServices

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import threading
 from pathlib import Path
 from typing import Any
 
@@ -12,8 +11,6 @@ from sqlalchemy.orm import Session, sessionmaker
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
 READONLY_OPTION = "ozmimic_readonly"
-SERIALIZED_OPTION = "ozmimic_serialized"
-_HOLDS_WRITER_LOCK = "ozmimic_holds_writer_lock"
 
 
 def _prepare_sqlite_file(url: str) -> None:
@@ -25,6 +22,9 @@ def _prepare_sqlite_file(url: str) -> None:
 def make_engine(url: str, **kwargs: Any) -> Engine:
     if url.startswith("sqlite"):
         _prepare_sqlite_file(url)
+        # SQLite connections are cheap; enough of them that requests never queue for one.
+        kwargs.setdefault("pool_size", 20)
+        kwargs.setdefault("max_overflow", 80)
         engine = create_engine(
             url,
             connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000},
@@ -38,16 +38,11 @@ def make_engine(url: str, **kwargs: Any) -> Engine:
     return create_engine(url, **kwargs)
 
 
+def is_sqlite(engine: Engine) -> bool:
+    return engine.dialect.name == "sqlite"
+
+
 def _configure_sqlite(engine: Engine) -> None:
-    # SQLite has one writer at a time. Queuing this process's request sessions on a Python
-    # lock wakes the next writer at once, where SQLite's busy handler sleep-polls (tens of ms
-    # of tail latency). Other processes still meet the file lock and its busy timeout.
-    writer_lock = threading.Lock()
-
-    def release(info: dict[str, Any]) -> None:
-        if info.pop(_HOLDS_WRITER_LOCK, False):
-            writer_lock.release()
-
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:
         # pysqlite's own transaction handling defers BEGIN; we issue BEGIN ourselves.
@@ -61,37 +56,12 @@ def _configure_sqlite(engine: Engine) -> None:
 
     @event.listens_for(engine, "begin")
     def _on_begin(connection: Any) -> None:
-        options = connection.get_execution_options()
-        # Readers (long-poll checks, listings) must not queue behind the write lock.
-        if options.get(READONLY_OPTION):
-            connection.exec_driver_sql("BEGIN")
-            return
-        if options.get(SERIALIZED_OPTION) and not connection.info.get(_HOLDS_WRITER_LOCK):
-            if not writer_lock.acquire(timeout=SQLITE_BUSY_TIMEOUT_MS / 1000):
-                raise TimeoutError("timed out waiting for the SQLite write lock")
-            connection.info[_HOLDS_WRITER_LOCK] = True
-        try:
-            connection.exec_driver_sql("BEGIN IMMEDIATE")
-        except BaseException:
-            release(connection.info)
-            raise
-
-    # A session hands its connection back to the pool right after COMMIT or ROLLBACK.
-    @event.listens_for(engine, "checkin")
-    def _on_checkin(_dbapi_connection: Any, record: Any) -> None:
-        release(record.info)
-
-    @event.listens_for(engine, "invalidate")
-    def _on_invalidate(_dbapi_connection: Any, record: Any, _error: Any) -> None:
-        release(record.info)
+        # Writers take the lock up front (no deadlock-prone read-to-write upgrade); readers
+        # (long-poll checks, listings) use a plain BEGIN and never wait for writers (WAL).
+        readonly = connection.get_execution_options().get(READONLY_OPTION)
+        connection.exec_driver_sql("BEGIN" if readonly else "BEGIN IMMEDIATE")
 
 
 def make_sessionmaker(engine: Engine, readonly: bool = False) -> sessionmaker[Session]:
-    bind: Engine
-    if readonly:
-        bind = engine.execution_options(**{READONLY_OPTION: True})
-    elif engine.dialect.name == "sqlite":
-        bind = engine.execution_options(**{SERIALIZED_OPTION: True})
-    else:
-        bind = engine
+    bind = engine.execution_options(**{READONLY_OPTION: True}) if readonly else engine
     return sessionmaker(bind=bind, expire_on_commit=False, autoflush=False)

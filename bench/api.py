@@ -1,0 +1,312 @@
+"""Throughput and latency of the robot turn loop against a real server (SQLite).
+
+A load generator in a separate process drives N simulated robots through full dialogs
+(wizard decision → next-action → observation, `end` at turn 8) against `ozmimic serve`,
+then drives a bare FastAPI endpoint doing one comparable SQLite insert (same engine
+settings) at the same concurrency. Prints turns/s and the observation call's p50/p99, the
+same for the bare endpoint, and last the throughput ratio (API requests/s ÷ bare requests/s).
+
+    .venv/bin/python bench/api.py [--robots 64] [--seconds 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "backend")]
+
+ACTS = ["present", "present", "offer_more", "present", "offer_questions", "present", "present"]
+END_AT = 8
+KEEP = bool(__import__("os").environ.get("BENCH_KEEP"))
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(q * len(ordered)))] if ordered else float("nan")
+
+
+# ---- load generator (runs in its own process) -------------------------------------------
+async def _robot_loop(
+    client: Any,
+    url: str,
+    robot: str,
+    robot_token: str,
+    wizard_token: str,
+    stop_at: float,
+    stats: dict[str, Any],
+) -> None:
+    robot_headers = {"Authorization": f"Bearer {robot_token}"}
+    wizard_headers = {"Authorization": f"Bearer {wizard_token}"}
+    while time.perf_counter() < stop_at:
+        opened = await client.post(
+            f"{url}/api/v1/dialogs", json={"robot": robot}, headers=robot_headers
+        )
+        opened.raise_for_status()
+        dialog = opened.json()["id"]
+        stats["requests"] += 1
+        for turn in range(1, END_AT + 1):
+            act = "end" if turn == END_AT else ACTS[(turn - 1) % len(ACTS)]
+            decided = await client.post(
+                f"{url}/api/v1/dialogs/{dialog}/decisions",
+                json={"turn": turn, "action": act},
+                headers=wizard_headers,
+            )
+            decided.raise_for_status()
+            polled = await client.get(
+                f"{url}/api/v1/dialogs/{dialog}/next-action", headers=robot_headers
+            )
+            polled.raise_for_status()
+            started = time.perf_counter()
+            observed = await client.post(
+                f"{url}/api/v1/dialogs/{dialog}/observations",
+                json={"turn": turn, "user_act": "silence", "attention": True},
+                headers={**robot_headers, "Idempotency-Key": f"{dialog}-{turn}"},
+            )
+            observed.raise_for_status()
+            stats["observation_ms"].append((time.perf_counter() - started) * 1000)
+            stats["requests"] += 3
+            stats["turns"] += 1
+            if time.perf_counter() >= stop_at:
+                return
+
+
+async def _bare_loop(client: Any, url: str, stop_at: float, stats: dict[str, Any]) -> None:
+    while time.perf_counter() < stop_at:
+        started = time.perf_counter()
+        response = await client.post(f"{url}/insert", json={"turn": 1, "user_act": "silence"})
+        response.raise_for_status()
+        stats["observation_ms"].append((time.perf_counter() - started) * 1000)
+        stats["requests"] += 1
+        stats["turns"] += 1
+
+
+async def _generate(config: dict[str, Any]) -> dict[str, Any]:
+    import httpx
+
+    stats: dict[str, Any] = {"turns": 0, "requests": 0, "observation_ms": []}
+    limits = httpx.Limits(max_connections=config["robots"] + 4)
+    async with httpx.AsyncClient(limits=limits, timeout=60) as client:
+        warm = time.perf_counter() + config["warmup"]
+        stop = warm + config["seconds"]
+        if config["kind"] == "api":
+            tasks = [
+                _robot_loop(
+                    client,
+                    config["url"],
+                    f"bench-{i}",
+                    config["robot_tokens"][i],
+                    config["wizard_token"],
+                    warm,
+                    {"turns": 0, "requests": 0, "observation_ms": []},
+                )
+                for i in range(config["robots"])
+            ]
+            await asyncio.gather(*tasks)  # warm-up: caches, connections, first pages
+            tasks = [
+                _robot_loop(
+                    client,
+                    config["url"],
+                    f"bench-{i}",
+                    config["robot_tokens"][i],
+                    config["wizard_token"],
+                    stop,
+                    stats,
+                )
+                for i in range(config["robots"])
+            ]
+        else:
+            await asyncio.gather(
+                *[
+                    _bare_loop(
+                        client,
+                        config["url"],
+                        warm,
+                        {"turns": 0, "requests": 0, "observation_ms": []},
+                    )
+                    for _ in range(config["robots"])
+                ]
+            )
+            tasks = [
+                _bare_loop(client, config["url"], stop, stats) for _ in range(config["robots"])
+            ]
+        started = time.perf_counter()
+        await asyncio.gather(*tasks)
+        stats["seconds"] = time.perf_counter() - started
+    return stats
+
+
+def run_generator(config: dict[str, Any]) -> dict[str, Any]:
+    """Run the load generator in a separate process and read its JSON result."""
+    done = subprocess.run(
+        [sys.executable, __file__, "--generate"],
+        input=json.dumps(config),
+        capture_output=True,
+        text=True,
+    )
+    if done.returncode != 0:
+        raise RuntimeError(f"load generator failed:\n{done.stderr[-3000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+# ---- the bare endpoint (its own server process) ---------------------------------------------
+class BareBody(BaseModel):
+    """The same kind of validated body an observation has."""
+
+    turn: int
+    user_act: str
+
+
+def bare_app(database_url: str) -> Any:
+    from fastapi import FastAPI
+    from sqlalchemy import JSON, Column, Integer, MetaData, String, Table, insert
+
+    from ozmimic.db import make_engine, make_sessionmaker
+
+    metadata = MetaData()
+    rows = Table(
+        "rows",
+        metadata,
+        Column("id", Integer, primary_key=True),
+        Column("kind", String(32)),
+        Column("body", JSON),
+    )
+
+    engine = make_engine(database_url)
+    metadata.create_all(engine)
+    sessions = make_sessionmaker(engine)
+    app = FastAPI()
+
+    @app.post("/insert")
+    def insert_row(body: BareBody) -> dict[str, int]:
+        with sessions.begin() as session:
+            session.execute(insert(rows).values(kind="obs", body=body.model_dump()))
+        return {"turn": body.turn}
+
+    return app
+
+
+def start_bare_server(database_url: str, port: int) -> subprocess.Popen[bytes]:
+    return subprocess.Popen(
+        [sys.executable, __file__, "--bare-server", database_url, str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+
+
+def wait_for(url: str, process: subprocess.Popen[bytes], timeout: float = 120.0) -> None:
+    import httpx
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            raise RuntimeError(f"server {url} exited")
+        try:
+            httpx.get(url, timeout=1.0)
+            return
+        except httpx.HTTPError:
+            time.sleep(0.1)
+    raise RuntimeError(f"server {url} did not start")
+
+
+def summary(name: str, stats: dict[str, Any], unit: str) -> str:
+    ms = stats["observation_ms"]
+    return (
+        f"{name}: {stats['turns'] / stats['seconds']:.1f} {unit}/s, "
+        f"{stats['requests'] / stats['seconds']:.1f} requests/s, "
+        f"p50 {statistics.median(ms):.1f} ms, p99 {percentile(ms, 0.99):.1f} ms"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", type=int, default=64)
+    parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument("--warmup", type=float, default=3.0)
+    args = parser.parse_args()
+
+    from tests.fixtures.database import sqlite_database
+    from tests.fixtures.live_server import LiveServer, free_port
+    from tests.fixtures.seeding import seed_accounts
+
+    from ozmimic.auth import service
+    from ozmimic.db import make_engine, make_sessionmaker
+
+    with tempfile.TemporaryDirectory() as tmp, sqlite_database(Path(tmp)) as url:
+        credentials = seed_accounts(url)
+        engine = make_engine(url)
+        with make_sessionmaker(engine).begin() as session:
+            robot_tokens = [
+                service.create_token(session, f"bench-{i}", "robot", f"bench-{i}", "bench")[1]
+                for i in range(args.robots)
+            ]
+        engine.dispose()
+        log_dir = Path(tempfile.mkdtemp(prefix="ozmimic-bench-")) if KEEP else Path(tmp)
+        server = LiveServer(url, credentials, log_dir / "server.log")
+        server.start()
+        try:
+            api = run_generator(
+                {
+                    "kind": "api",
+                    "url": server.url,
+                    "robots": args.robots,
+                    "seconds": args.seconds,
+                    "warmup": args.warmup,
+                    "robot_tokens": robot_tokens,
+                    "wizard_token": credentials.wizard_token,
+                }
+            )
+        finally:
+            server.stop()
+        port = free_port()
+        bare_url = f"sqlite:///{Path(tmp) / 'bare.db'}"
+        bare = start_bare_server(bare_url, port)
+        try:
+            wait_for(f"http://127.0.0.1:{port}/docs", bare)
+            baseline = run_generator(
+                {
+                    "kind": "bare",
+                    "url": f"http://127.0.0.1:{port}",
+                    "robots": args.robots,
+                    "seconds": args.seconds,
+                    "warmup": args.warmup,
+                }
+            )
+        finally:
+            bare.terminate()
+            bare.wait(10)
+    print(f"{args.robots} concurrent robots, {args.seconds:.0f} s each, SQLite, 2 processes")
+    print(summary("ozmimic turn loop (observation call)", api, "turns"))
+    print(summary("bare FastAPI insert endpoint", baseline, "inserts"))
+    turn_ratio = (api["turns"] / api["seconds"]) / (baseline["turns"] / baseline["seconds"])
+    print(f"turns/s ÷ bare inserts/s: {turn_ratio:.2f} (a turn is 3 requests)")
+    ratio = (api["requests"] / api["seconds"]) / (baseline["requests"] / baseline["seconds"])
+    print(f"throughput ratio (API requests/s ÷ bare requests/s): {ratio:.2f}")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) >= 2 and sys.argv[1] == "--generate":
+        print(json.dumps(asyncio.run(_generate(json.loads(sys.stdin.read())))))
+    elif len(sys.argv) >= 2 and sys.argv[1] == "--bare-server":
+        import uvicorn
+
+        uvicorn.run(
+            bare_app(sys.argv[2]),
+            host="127.0.0.1",
+            port=int(sys.argv[3]),
+            log_level="warning",
+            access_log=False,
+        )
+    else:
+        main()
