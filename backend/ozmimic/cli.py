@@ -15,6 +15,7 @@ from rich.console import Console
 from rich.table import Table
 from sqlalchemy.orm import Session
 
+from ozmimic.experiment_cli import app as experiment_app
 from ozmimic.settings import Settings
 
 if TYPE_CHECKING:
@@ -29,6 +30,7 @@ app.add_typer(db_app, name="db")
 app.add_typer(token_app, name="token")
 app.add_typer(user_app, name="user")
 app.add_typer(model_app, name="model")
+app.add_typer(experiment_app, name="experiment")
 console = Console(stderr=True)
 
 
