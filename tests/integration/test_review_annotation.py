@@ -150,3 +150,19 @@ def test_kappa_of_wizard_and_researcher_matches_sklearn(api: Api) -> None:
     assert reviewers == {RESEARCHER}
     same = reviewer.get(f"{REVIEW}/agreement", params={"reviewer_a": WIZARD, "reviewer_b": WIZARD})
     assert same.status_code == 409
+
+
+def test_labels_changed_through_the_turn_loop_api_appear_in_the_history(api: Api) -> None:
+    [dialog_id] = record_dialogs(api, 1)
+    before = researcher(api).get(f"{REVIEW}/dialogs/{dialog_id}").json()["turns"][0]
+    changed = api.wizard.put(
+        f"/api/v1/dialogs/{dialog_id}/turns/1/label",
+        json={"label": "end", "reason": "too long", "excluded": True},
+    )
+    assert changed.status_code == 200, changed.text
+    history = researcher(api).get(f"{REVIEW}/dialogs/{dialog_id}/history", params={"turn": 1})
+    assert [(e["field"], e["old_value"], e["new_value"], e["actor"]) for e in history.json()] == [
+        ("label", before["label"], "end", WIZARD),
+        ("excluded", False, True, WIZARD),
+    ]
+    assert history.json()[0]["old_by"] == WIZARD and history.json()[0]["reason"] == "too long"

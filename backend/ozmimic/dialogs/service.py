@@ -433,6 +433,17 @@ class DialogService:
             new=body.label,
             excluded=body.excluded,
         )
+        from ozmimic.review.history import record_turn_change
+
+        # The workbench's label history keeps the value being replaced.
+        record_turn_change(
+            self.session,
+            turn,
+            self.principal.label,
+            label=body.label,
+            reason=body.reason,
+            excluded=body.excluded,
+        )
         turn.label, turn.label_by, turn.label_at = body.label, self.principal.label, utcnow()
         turn.label_reason = body.reason
         if body.excluded is not None:
