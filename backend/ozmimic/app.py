@@ -100,7 +100,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
     )
     install_error_handlers(app)
-    app.add_middleware(BodySizeLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(
+        BodySizeLimitMiddleware,
+        max_bytes=settings.max_body_bytes,
+        upload_prefixes=("/api/v1/review/import/",),
+        upload_max_bytes=settings.import_max_bytes,
+    )
     # Outermost: request id, access log and metrics also cover 413s from the size limit.
     app.add_middleware(ObservabilityMiddleware)
 
