@@ -12,17 +12,18 @@ def test_version_command_prints_package_version() -> None:
 
 def test_every_command_has_help() -> None:
     """Every command and sub-command answers --help with its own description."""
-    import click
+    from typing import Any
+
     import typer.main
 
     root = typer.main.get_command(app)
-    assert isinstance(root, click.Group)
     paths: list[list[str]] = []
 
-    def walk(group: click.Group, prefix: list[str]) -> None:
+    # typer vendors its own click, so groups are recognised by their sub-commands.
+    def walk(group: Any, prefix: list[str]) -> None:
         for name, command in group.commands.items():
             paths.append([*prefix, name])
-            if isinstance(command, click.Group):
+            if hasattr(command, "commands"):
                 walk(command, [*prefix, name])
 
     walk(root, [])
