@@ -34,7 +34,10 @@ def _contract(tensor: np.ndarray, axis: int, matrix: np.ndarray) -> np.ndarray:
     """Multiply axis `axis` (0-based after the row axis) of (n, d…) by (n, d, e) or (d, e)."""
     last = tensor.ndim - 2
     if axis == last:  # the common cases avoid np.moveaxis, whose overhead dominates here
-        return np.matmul(tensor, matrix)
+        if tensor.ndim == 3 or matrix.ndim == 2:
+            return np.matmul(tensor, matrix)
+        rows = np.matmul(tensor.reshape(tensor.shape[0], -1, tensor.shape[-1]), matrix)
+        return rows.reshape(*tensor.shape[:-1], matrix.shape[-1])
     if tensor.ndim == 3:  # axis 0 of two chains: (n, d, d1) -> (n, e, d1)
         return np.matmul(np.swapaxes(matrix, -1, -2), tensor)
     moved = np.moveaxis(tensor, 1 + axis, -1)

@@ -6,9 +6,7 @@ import logging
 
 import numpy as np
 import pytest
-from pgmpy.inference import VariableElimination
-from tests.unit.belief.belief_helpers import reference_likelihood
-from tests.unit.belief.test_unrolled import unrolled_network
+from tests.unit.belief.belief_helpers import reference_likelihood, smoothed_counts
 
 from ozmimic.belief import BeliefTracker, DialogModel, Evidence, ImpossibleEvidenceError
 from ozmimic.belief.learning import DialogRecord, ParameterLearner, log_likelihood
@@ -234,21 +232,7 @@ def test_expected_counts_equal_smoothed_pgmpy_marginals(museum, model) -> None:
     lambdas = [
         reference_likelihood(museum, ev, act) for act, ev in zip(acts, evidence, strict=True)
     ]
-    engine = VariableElimination(unrolled_network(museum, model, lambdas))
-    given = {f"a_{t}": museum.summary_name_of(a) for t, a in enumerate(acts, 1)}
-    given.update({f"e_{t}": "1" for t in range(1, 4)})
+    smoothed = smoothed_counts(museum, model, acts, lambdas)
     for name in model.learnable:
-        var = museum.variables[name]
-        expected = np.zeros_like(model.cpds[name])
-        for t in range(1, 4):
-            a = museum.variables["a"].states.index(given[f"a_{t}"])
-            nodes = [
-                p.replace("prev.", "") + f"_{t - 1}" if p.startswith("prev.") else f"{p}_{t}"
-                for p in var.parents
-                if p != "a"
-            ] + [f"{name}_{t}"]
-            factor = engine.query(nodes, evidence=given, joint=True, show_progress=False)
-            factor.normalize()
-            values = np.transpose(factor.values, [factor.variables.index(n) for n in nodes])
-            expected[a] += values
+        expected = smoothed[name]
         np.testing.assert_allclose(counts[name], expected, rtol=0, atol=1e-9, err_msg=name)

@@ -6,101 +6,16 @@ import logging
 
 import numpy as np
 import pytest
-from pgmpy.factors.discrete import TabularCPD
 from pgmpy.inference import VariableElimination
-from pgmpy.models import DiscreteBayesianNetwork
-from tests.unit.belief.belief_helpers import random_evidence, reference_likelihood
+from tests.unit.belief.belief_helpers import (
+    random_evidence,
+    reference_likelihood,
+    unrolled_network,
+)
 
-from ozmimic.belief import DialogModel, Evidence
-from ozmimic.domain import PREVIOUS_PREFIX, Domain
+from ozmimic.belief import Evidence
 
 logging.getLogger("pgmpy").setLevel(logging.ERROR)
-
-
-def unrolled_network(
-    domain: Domain, model: DialogModel, lambdas: list[dict[tuple, float] | None]
-) -> DiscreteBayesianNetwork:
-    """Slices 1..T after a slice 0 holding only the carried variables' initial values."""
-
-    def node(parent: str, t: int) -> str:
-        if parent.startswith(PREVIOUS_PREFIX):
-            return f"{parent.removeprefix(PREVIOUS_PREFIX)}_{t - 1}"
-        return f"{parent}_{t}"
-
-    carried = sorted(
-        {
-            p.removeprefix(PREVIOUS_PREFIX)
-            for v in domain.variables.values()
-            for p in v.parents
-            if p.startswith(PREVIOUS_PREFIX)
-        }
-    )
-    net = DiscreteBayesianNetwork()
-    cpds = []
-    for name in carried:
-        states = list(domain.variables[name].states)
-        net.add_node(f"{name}_0")
-        cpds.append(
-            TabularCPD(
-                f"{name}_0",
-                len(states),
-                model.initial[name].reshape(-1, 1).tolist(),
-                state_names={f"{name}_0": states},
-            )
-        )
-    action = domain.action_variable
-    observed = [v for v in domain.variables.values() if v.kind == "observation"]
-    for t, lam in enumerate(lambdas, start=1):
-        net.add_node(f"a_{t}")
-        cpds.append(
-            TabularCPD(
-                f"a_{t}",
-                action.cardinality,
-                [[1 / action.cardinality]] * action.cardinality,
-                state_names={f"a_{t}": list(action.states)},
-            )
-        )
-        for spec in model.tabular_cpds():
-            var = domain.variables[spec["variable"]]
-            parents = [node(p, t) for p in var.parents]
-            for parent in parents:
-                net.add_edge(parent, f"{var.name}_{t}")
-            state_names = {f"{var.name}_{t}": list(var.states)}
-            for p, n in zip(var.parents, parents, strict=True):
-                state_names[n] = list(domain.variables[p.removeprefix(PREVIOUS_PREFIX)].states)
-            cpds.append(
-                TabularCPD(
-                    f"{var.name}_{t}",
-                    var.cardinality,
-                    spec["values"],
-                    evidence=parents,
-                    evidence_card=spec["evidence_card"],
-                    state_names=state_names,
-                )
-            )
-        if lam is None:
-            continue
-        obs_nodes = [f"{v.name}_{t}" for v in observed]
-        for n in obs_nodes:
-            net.add_edge(n, f"e_{t}")
-        keys = list(lam)  # itertools.product order == pgmpy column order (last fastest)
-        values = np.array([lam[k] for k in keys]) / max(lam.values())
-        cpds.append(
-            TabularCPD(
-                f"e_{t}",
-                2,
-                [(1 - values).tolist(), values.tolist()],
-                evidence=obs_nodes,
-                evidence_card=[v.cardinality for v in observed],
-                state_names={
-                    f"e_{t}": ["0", "1"],
-                    **{f"{v.name}_{t}": list(v.states) for v in observed},
-                },
-            )
-        )
-    net.add_cpds(*cpds)
-    net.check_model()
-    return net
 
 
 def compare_dialog(museum, model, tracker, acts, evidence, hard_as_pgmpy_evidence=False):
