@@ -18,9 +18,6 @@ from ozmimic.app import create_app
 from ozmimic.belief import BeliefTracker, DialogModel, Evidence
 from ozmimic.domain import load_domain
 
-# Exports of a few dialogs are larger than the API's default 64 KiB request limit.
-IMPORT_LIMIT = 16 * 1024 * 1024
-
 
 def _annotate(api: Api, dialog_id: int) -> None:
     reviewer = researcher(api)
@@ -35,6 +32,8 @@ def test_jsonl_export_import_export_is_identical(api: Api, backend: str, tmp_pat
     _annotate(api, ids[1])
     first = researcher(api).get(f"{REVIEW}/export/dialogs.jsonl")
     assert first.status_code == 200
+    # Larger than the 64 KiB limit of JSON bodies: imports have their own limit.
+    assert len(first.content) > 64 * 1024
     lines = first.text.splitlines()
     assert len(lines) == 3
     record = json.loads(lines[1])
@@ -44,7 +43,7 @@ def test_jsonl_export_import_export_is_identical(api: Api, backend: str, tmp_pat
 
     with fresh_database(backend, tmp_path / "other") as other_url:
         other = seed_accounts(other_url)
-        settings = make_settings(other_url, max_body_bytes=IMPORT_LIMIT)
+        settings = make_settings(other_url)
         with TestClient(create_app(settings)) as client:
             headers = {"Authorization": f"Bearer {other.researcher_token}"}
             # Another instance already has a dialog, so the imported ids differ.
