@@ -89,7 +89,8 @@ TEACHER_SCRIPT = ["present", "offer_more", "end"]
 def trained(server: LiveServer) -> LiveServer:
     """The shared server with a policy learned from a consistent teacher's dialogs."""
     teach(robot_of(server), wizard_of(server), dialogs=4, script=TEACHER_SCRIPT)
-    admin_of(server).ok("POST", "/api/v1/models/retrain", json={})
+    # Retraining (EM + model selection) may take a while on a busy 2-core machine.
+    Rest(server.url, server.admin_token, timeout=300).ok("POST", "/api/v1/models/retrain", json={})
     return server
 
 
