@@ -54,11 +54,11 @@ def sample_dialogs(
     choose = choose_act or uniform_acts(domain.system_act_names)
     order = _topological(model)
     action = domain.action_variable.name
+    # inverse-CDF draws: rng.choice(p=...) costs ~20 µs a call, this a fraction of it
+    cumulative = {name: np.cumsum(cpd, axis=-1) for name, cpd in model.cpds.items()}
     result = []
     for _ in range(n_dialogs):
-        previous: dict[str, int] = {}
-        for name, dist in model.initial.items():
-            previous[name] = int(rng.choice(len(dist), p=dist))
+        previous = {name: _draw(rng, np.cumsum(dist)) for name, dist in model.initial.items()}
         acts: list[str] = []
         evidence: list[Evidence | None] = []
         hidden: list[dict[str, str]] = []
@@ -75,8 +75,7 @@ def sample_dialogs(
                     else current[p]
                     for p in var.parents
                 )
-                row = model.cpds[name][index]
-                current[name] = int(rng.choice(len(row), p=row))
+                current[name] = _draw(rng, cumulative[name][index])
             states = {n: domain.variables[n].states[i] for n, i in current.items() if n != action}
             hidden.append({n: s for n, s in states.items() if domain.variables[n].is_hidden})
             obs = {n: s for n, s in states.items() if domain.variables[n].kind == "observation"}
@@ -87,6 +86,10 @@ def sample_dialogs(
             last = act
         result.append(SampledDialog(DialogRecord(acts, evidence), hidden, observed))
     return result
+
+
+def _draw(rng: np.random.Generator, cumulative: np.ndarray) -> int:
+    return min(int(np.searchsorted(cumulative, rng.random(), side="right")), len(cumulative) - 1)
 
 
 def _as_evidence(observed: dict[str, str]) -> Evidence:
