@@ -127,9 +127,12 @@ async def get_next_action(
             if remaining <= 0:
                 return Response(status_code=status.HTTP_204_NO_CONTENT)
             with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(
+                woken = await asyncio.wait_for(
                     asyncio.shield(future), min(remaining, CROSS_PROCESS_RECHECK_SECONDS)
                 )
+                # Access was checked by the poll above; the act comes with the wake-up.
+                if isinstance(woken, NextAction):
+                    return woken
         finally:
             runtime.waiters.unregister(dialog_id, future)
 

@@ -213,6 +213,7 @@ class DialogService:
         dialog_id, robot, number = dialog.id, dialog.robot, turn.turn
         suggestion, teacher_turn = turn.suggestion, turn.teacher_turn
         decision = self._decision_payload(turn) if turn.act is not None else None
+        action = self._next_action_of(turn) if turn.act is not None else None
 
         def publish() -> None:
             bus.publish(
@@ -225,8 +226,8 @@ class DialogService:
                 decided=decision is not None,
             )
             if decision is not None:
+                waiters.notify(dialog_id, action)
                 bus.publish("decision", dialog_id, number, robot, **decision)
-                waiters.notify(dialog_id)
 
         on_commit(self.session, publish)
 
@@ -244,12 +245,8 @@ class DialogService:
         }
 
     # ---- robot side --------------------------------------------------------------------------
-    def next_action(self, dialog_id: int) -> NextAction | None:
-        dialog = self._load(dialog_id)
-        self._open_only(dialog)
-        turn = self.dialogs.turn(dialog.id, dialog.current_turn)
-        if turn is None or turn.act is None:
-            return None
+    def _next_action_of(self, turn: Turn) -> NextAction:
+        assert turn.act is not None
         return NextAction(
             turn=turn.turn,
             action=turn.act,
@@ -258,6 +255,14 @@ class DialogService:
             source=turn.source,
             confidence=turn.confidence,
         )
+
+    def next_action(self, dialog_id: int) -> NextAction | None:
+        dialog = self._load(dialog_id)
+        self._open_only(dialog)
+        turn = self.dialogs.turn(dialog.id, dialog.current_turn)
+        if turn is None or turn.act is None:
+            return None
+        return self._next_action_of(turn)
 
     def _evidence(self, body: ObservationIn) -> Any:
         from ozmimic.belief import Evidence
@@ -405,13 +410,15 @@ class DialogService:
         request.remember(self.session, 200, result.model_dump(mode="json"))
         payload = self._decision_payload(turn)
         payload.update(executed=executed, label=body.action)
+        action = self._next_action_of(turn) if executed else None
         bus, waiters = self.runtime.bus, self.runtime.waiters
         dialog_id, robot = dialog.id, dialog.robot
 
         def publish() -> None:
-            bus.publish("decision", dialog_id, body.turn, robot, **payload)
+            # The decided act goes straight to parked long-polls: no second database read.
             if executed:
-                waiters.notify(dialog_id)
+                waiters.notify(dialog_id, action)
+            bus.publish("decision", dialog_id, body.turn, robot, **payload)
 
         on_commit(self.session, publish)
         return result

@@ -5,27 +5,28 @@ from __future__ import annotations
 import asyncio
 import threading
 from collections import defaultdict
+from typing import Any
 
 
 class DialogWaiters:
     """Futures per dialog, resolved (thread-safely) when something about the dialog changes."""
 
     def __init__(self) -> None:
-        self._waiters: dict[int, set[asyncio.Future[None]]] = defaultdict(set)
+        self._waiters: dict[int, set[asyncio.Future[Any]]] = defaultdict(set)
         self._lock = threading.Lock()
         self._loop: asyncio.AbstractEventLoop | None = None
 
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
         self._loop = loop
 
-    def register(self, dialog_id: int) -> asyncio.Future[None]:
+    def register(self, dialog_id: int) -> asyncio.Future[Any]:
         """Register before checking the database so a change in between is not missed."""
-        future: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        future: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
         with self._lock:
             self._waiters[dialog_id].add(future)
         return future
 
-    def unregister(self, dialog_id: int, future: asyncio.Future[None]) -> None:
+    def unregister(self, dialog_id: int, future: asyncio.Future[Any]) -> None:
         with self._lock:
             waiters = self._waiters.get(dialog_id)
             if waiters is not None:
@@ -33,17 +34,17 @@ class DialogWaiters:
                 if not waiters:
                     del self._waiters[dialog_id]
 
-    def notify(self, dialog_id: int) -> None:
-        """Callable from any thread."""
+    def notify(self, dialog_id: int, value: Any = None) -> None:
+        """Callable from any thread; `value` (e.g. the decided act) is handed to the waiters."""
         with self._lock:
             futures = list(self._waiters.pop(dialog_id, ()))
         loop = self._loop
         if not futures or loop is None or loop.is_closed():
             return
-        loop.call_soon_threadsafe(_resolve_all, futures)
+        loop.call_soon_threadsafe(_resolve_all, futures, value)
 
 
-def _resolve_all(futures: list[asyncio.Future[None]]) -> None:
+def _resolve_all(futures: list[asyncio.Future[Any]], value: Any) -> None:
     for future in futures:
         if not future.done():
-            future.set_result(None)
+            future.set_result(value)
