@@ -110,9 +110,8 @@ def main() -> None:
         finally:
             server.stop()
     median = statistics.median(latencies)
-    print(
-        f"long-poll: {args.rounds} rounds, p90 {sorted(latencies)[int(0.9 * len(latencies))]:.1f} ms"
-    )
+    p90 = sorted(latencies)[int(0.9 * len(latencies))]
+    print(f"long-poll: {args.rounds} rounds, p90 {p90:.1f} ms")
     print(f"baseline (poll once a second): median {statistics.median(baseline):.1f} ms")
     print(f"speed-up over 1 s polling: {statistics.median(baseline) / median:.0f}x")
     print(f"median decision → robot latency: {median:.1f} ms")
