@@ -19,8 +19,8 @@ from ozmimic.policy import ImitationPolicy, get_teacher
 
 @pytest.fixture
 def trained(api: Api) -> Iterator[tuple[Api, list[int], dict[str, Any]]]:
-    """Six wizard dialogs and version 2 retrained on them (θ by EM and a policy)."""
-    ids = record_dialogs(api, 6)
+    """Four wizard dialogs and version 2 retrained on them (θ by EM and a policy)."""
+    ids = record_dialogs(api, 4)
     version = retrain(api)["version"]
     assert version["id"] == 2 and version["has_policy"]
     yield api, ids, api.admin.get("/api/v1/models/2/export").json()
@@ -171,8 +171,8 @@ def test_accuracy_on_subsets_and_intervention_rate(
     suggested = [t for t in turns if t["suggestion"] is not None]
     overrides = [t for t in suggested if t["label"] != t["suggestion"]["action"]]
     assert suggested
-    points = reviewer.get(f"{REVIEW}/metrics/interventions", params={"bucket": 3}).json()["points"]
-    assert [p["last_dialog_id"] for p in points] == [ids[2], ids[5], later]
+    points = reviewer.get(f"{REVIEW}/metrics/interventions", params={"bucket": 2}).json()["points"]
+    assert [p["last_dialog_id"] for p in points] == [ids[1], ids[3], later]
     assert points[0]["suggested_turns"] == 0 and points[0]["rate"] is None
     assert points[-1]["suggested_turns"] == len(suggested)
     assert points[-1]["overrides"] == len(overrides)
