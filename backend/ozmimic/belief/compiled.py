@@ -9,7 +9,7 @@ goals and histories, 48 values), O the joint of the observation variables (24).
   previous carried state s: the whole two-slice dynamics in one matrix.
 - ``emission[x, o]`` = Π_{v in O} P(o_v | parents(x)).
 - ``carry[x, s']`` projects X onto S (0/1), ``marginal_of[x, k]`` onto each hidden
-  variable's marginals; ``readout`` = [marginal_of | carry] gives everything at once.
+  variable's marginals.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ class SliceLayout:
         return tuple(v.cardinality for v in self.observed)
 
 
-def _enumerate(shape: tuple[int, ...]) -> np.ndarray:
+def enumerate_joint(shape: tuple[int, ...]) -> np.ndarray:
     """All index tuples of a joint, C order (last variable fastest): (prod(shape), len)."""
     if not shape:
         return np.zeros((1, 0), dtype=np.intp)
@@ -92,19 +92,15 @@ class CompiledSlice:
         self.layout = layout = SliceLayout.of(domain)
         self.hidden_index = {v.name: i for i, v in enumerate(layout.hidden)}
         self.carried_index = {v.name: i for i, v in enumerate(layout.carried)}
-        self.observed_index = {v.name: i for i, v in enumerate(layout.observed)}
-        self.hidden_enum = _enumerate(layout.hidden_shape)
-        self.carried_enum = _enumerate(layout.carried_shape)
-        self.observed_enum = _enumerate(layout.observed_shape)
+        self.hidden_enum = enumerate_joint(layout.hidden_shape)
+        self.carried_enum = enumerate_joint(layout.carried_shape)
+        self.observed_enum = enumerate_joint(layout.observed_shape)
         n_actions = layout.action.cardinality
 
-        # factor[v][a, s, x]: P(x_v | parents) for every act, previous and current state
-        self.factors: dict[str, np.ndarray] = {}
-        for var in layout.hidden:
-            self.factors[var.name] = self._factor(var, n_actions)
+        # the product over hidden v of P(x_v | parents), for every act a, previous s, current x
         transition = np.ones((n_actions, len(self.carried_enum), len(self.hidden_enum)))
-        for factor in self.factors.values():
-            transition *= factor
+        for var in layout.hidden:
+            transition *= self._factor(var, n_actions)
         self.transition = transition
 
         emission = np.ones((len(self.hidden_enum), len(self.observed_enum)))
@@ -129,7 +125,6 @@ class CompiledSlice:
         self.carried_of_hidden = flat
 
         self.marginal_of = one_hot_projection(self.hidden_enum, layout.hidden_shape)
-        self.readout = np.ascontiguousarray(np.concatenate([self.marginal_of, carry], axis=1))
         self.carried_marginal_of = one_hot_projection(self.carried_enum, layout.carried_shape)
         self.observed_marginal_of = one_hot_projection(self.observed_enum, layout.observed_shape)
         # Structural zeros: the history rule makes most (u', h') pairs impossible
@@ -143,7 +138,6 @@ class CompiledSlice:
         self.support_carried = np.ascontiguousarray(flat[self.support])
         self.hidden_size = len(self.hidden_enum)
         self.carried_size = len(self.carried_enum)
-        self.n_hidden_marginals = self.marginal_of.shape[1]
 
     def _factor(self, var: Variable, n_actions: int) -> np.ndarray:
         cpd = self.model.cpds[var.name]

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ozmimic.belief.compiled import CompiledSlice, _enumerate
+from ozmimic.belief.compiled import CompiledSlice, enumerate_joint
 from ozmimic.belief.evidence import Evidence, EvidenceEncoder
 from ozmimic.belief.model import DialogModel
 from ozmimic.belief.tracker import ImpossibleEvidenceError
@@ -63,8 +63,8 @@ class _Chain:
         layout = compiled.layout
         self.hidden = [v for v in layout.hidden if v.name in names]
         self.carried = [v for v in layout.carried if v.name in names]
-        self.hidden_enum = _enumerate(tuple(v.cardinality for v in self.hidden))
-        self.carried_enum = _enumerate(tuple(v.cardinality for v in self.carried))
+        self.hidden_enum = enumerate_joint(tuple(v.cardinality for v in self.hidden))
+        self.carried_enum = enumerate_joint(tuple(v.cardinality for v in self.carried))
         self.hidden_column = {v.name: i for i, v in enumerate(self.hidden)}
         self.carried_column = {v.name: i for i, v in enumerate(self.carried)}
         self.n_actions = layout.action.cardinality
