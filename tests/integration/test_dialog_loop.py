@@ -223,3 +223,21 @@ def test_active_model_is_version_one_in_pgmpy_layout(api: Api) -> None:
     for cpd in cpds.values():
         columns = list(zip(*cpd["values"], strict=True))
         assert all(abs(sum(col) - 1.0) < 1e-9 for col in columns)
+
+
+def test_wizard_switches_mode_for_later_turns(api: Api) -> None:
+    dialog = api.robot.post("/api/v1/dialogs", json={"robot": "robot-1"}).json()
+    url = f"/api/v1/dialogs/{dialog['id']}"
+    refused = api.wizard.request("PATCH", url, json={"mode": "autonomous"})
+    assert refused.status_code == 409 and error_of(refused)["field"] == "mode"
+    assert api.robot.request("PATCH", url, json={"mode": "dagger"}).status_code == 403
+    switched = api.wizard.request("PATCH", url, json={"mode": "dagger", "beta": 0.2})
+    assert switched.status_code == 200
+    assert (switched.json()["mode"], switched.json()["beta"]) == ("dagger", 0.2)
+    api.wizard.post(f"{url}/decisions", json={"turn": 1, "action": "present"})
+    api.robot.post(f"{url}/observations", json={"turn": 1})
+    turns = api.wizard.get(url).json()["turns"]
+    assert turns[0]["beta_coin"] is None  # turn 1 opened in wizard mode
+    assert turns[1]["beta_coin"] is not None  # turn 2 opened in dagger mode
+    bad = api.wizard.request("PATCH", url, json={"beta": 2})
+    assert bad.status_code == 422 and error_of(bad)["field"] == "beta"

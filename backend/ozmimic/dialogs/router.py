@@ -20,6 +20,7 @@ from ozmimic.dialogs.schemas import (
     DialogDetail,
     DialogEndIn,
     DialogOut,
+    DialogUpdate,
     LabelIn,
     NextAction,
     ObservationIn,
@@ -180,6 +181,19 @@ def put_turn_label(
 ) -> TurnOut:
     """Set, change or remove the teacher label of any turn (wizard, researcher)."""
     return DialogService(session, runtime, principal).label(dialog_id, turn, body)
+
+
+@router.patch("/{dialog_id}", operation_id="updateDialog", response_model=DialogOut)
+def update_dialog(
+    dialog_id: DialogId,
+    body: DialogUpdate,
+    principal: Wizard,
+    session: SessionDep,
+    runtime: RuntimeDep,
+) -> DialogOut:
+    """Switch mode or β; the current turn keeps its decider, later turns use the new mode
+    (wizard)."""
+    return DialogService(session, runtime, principal).update(dialog_id, body)
 
 
 @router.post("/{dialog_id}/end", operation_id="endDialog", response_model=DialogOut)

@@ -46,6 +46,14 @@ class DialogCreate(BaseModel):
     )
 
 
+class DialogUpdate(BaseModel):
+    """Switch a dialog's mode or β; applies from the next turn that becomes current."""
+
+    model_config = ConfigDict(extra="forbid")
+    mode: Mode | None = None
+    beta: float | None = Field(default=None, ge=0.0, le=1.0)
+
+
 class DialogOut(BaseModel):
     id: int
     robot: str

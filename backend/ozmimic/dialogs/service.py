@@ -24,6 +24,7 @@ from ozmimic.dialogs.schemas import (
     DialogCreate,
     DialogDetail,
     DialogOut,
+    DialogUpdate,
     LabelIn,
     NextAction,
     ObservationIn,
@@ -463,6 +464,33 @@ class DialogService:
             lambda: bus.publish("label", dialog_id, number, robot, label=label),
         )
         return turn_out(turn)
+
+    def update(self, dialog_id: int, body: DialogUpdate) -> DialogOut:
+        dialog = self._load(dialog_id, lock=True)
+        self._open_only(dialog)
+        if body.mode == "autonomous" and self.runtime.models.get(self.session).policy is None:
+            raise Conflict(
+                "no trained policy is active yet: a dialog cannot run autonomously", field="mode"
+            )
+        from ozmimic.auth.repository import AuditRepository
+
+        AuditRepository(self.session).record(
+            self.principal.label,
+            "dialog.mode",
+            f"dialog:{dialog_id}",
+            mode=body.mode,
+            beta=body.beta,
+            previous_mode=dialog.mode,
+            previous_beta=dialog.beta,
+        )
+        if body.mode is not None:
+            dialog.mode = body.mode
+        if body.beta is not None:
+            dialog.beta = body.beta
+        if dialog.mode == "wizard":
+            dialog.beta = 1.0
+        self.session.flush()
+        return dialog_out(dialog, self.dialogs.turn(dialog.id, dialog.current_turn))
 
     def end(self, dialog_id: int, reason: str | None) -> DialogOut:
         dialog = self._load(dialog_id, lock=True)

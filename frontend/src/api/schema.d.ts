@@ -177,7 +177,12 @@ export interface paths {
         delete?: never;
         options?: never;
         head?: never;
-        patch?: never;
+        /**
+         * Update Dialog
+         * @description Switch mode or β; the current turn keeps its decider, later turns use the new mode
+         *     (wizard).
+         */
+        patch: operations["updateDialog"];
         trace?: never;
     };
     "/api/v1/dialogs/{dialog_id}/decisions": {
@@ -1482,6 +1487,16 @@ export interface components {
              */
             user_type: string | null;
         };
+        /**
+         * DialogUpdate
+         * @description Switch a dialog's mode or β; applies from the next turn that becomes current.
+         */
+        DialogUpdate: {
+            /** Beta */
+            beta?: number | null;
+            /** Mode */
+            mode?: ("wizard" | "dagger" | "autonomous") | null;
+        };
         /** DomainInfo */
         DomainInfo: {
             /** Description */
@@ -2667,6 +2682,41 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["DialogDetail"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    updateDialog: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                dialog_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["DialogUpdate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["DialogOut"];
                 };
             };
             /** @description Validation Error */
