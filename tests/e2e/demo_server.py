@@ -25,6 +25,15 @@ from ozmimic.demo import router as demo_router
 from ozmimic.settings import Settings
 
 DEMO_PATH = "/api/v1/demo/visitors"
+# Generous: on a busy 2-core machine the app's lifespan (imports, migrations) takes a while.
+START_TIMEOUT_SECONDS = 90.0
+
+
+def _healthy(url: str) -> bool:
+    try:
+        return httpx.get(f"{url}/health", timeout=1).status_code == 200
+    except httpx.HTTPError:
+        return False
 
 
 def app_with_demo(settings: Settings) -> FastAPI:
@@ -62,13 +71,12 @@ def demo_server(tmp_path: Path) -> Iterator[DemoServer]:
         thread = threading.Thread(target=server.run, daemon=True)
         thread.start()
         url = f"http://127.0.0.1:{port}"
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{url}/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.05)
+        deadline = time.monotonic() + START_TIMEOUT_SECONDS
+        while not _healthy(url):
+            if not thread.is_alive() or time.monotonic() > deadline:
+                server.should_exit = True
+                raise RuntimeError(f"the demo server on {url} did not start")
+            time.sleep(0.05)
         try:
             yield DemoServer(url, credentials)
         finally:
