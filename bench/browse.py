@@ -28,6 +28,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
@@ -174,6 +175,7 @@ def load(url_dsn: str, seed: int) -> dict[str, int]:
     unlabeled_dialogs = 0
     tags = 0
     with psycopg.connect(url_dsn) as connection, connection.cursor() as cursor:
+        cursor.execute("SET default_toast_compression = 'lz4'")
         with cursor.copy(f"COPY dialogs ({', '.join(DIALOG_COLUMNS)}) FROM STDIN") as copy:
             for dialog_id in range(1, DIALOGS + 1):
                 template = templates[dialog_id % TEMPLATES]
@@ -197,26 +199,19 @@ def load(url_dsn: str, seed: int) -> dict[str, int]:
                     False,
                 ]
                 copy.write("\t".join(copy_text(f) for f in fields) + "\n")
-        with cursor.copy(f"COPY turns ({', '.join(TURN_COLUMNS)}) FROM STDIN") as copy:
-            chunk: list[str] = []
-            for dialog_id in range(1, DIALOGS + 1):
-                created = START + timedelta(minutes=5 * dialog_id)
-                # One dialog in twenty still has turns waiting for a label.
-                unlabeled = set(rng.sample(range(TURNS), 2)) if rng.random() < 0.05 else set()
-                unlabeled_dialogs += bool(unlabeled)
-                for index, t in enumerate(fixed[dialog_id % TEMPLATES]):
-                    at = (created + timedelta(seconds=10 * index)).isoformat()
-                    label = "\\N" if index in unlabeled else t["act"]
-                    chunk.append(
-                        f"{dialog_id}\t{index + 1}\t{at}\t1\t{t['features']}\t{t['suggestion']}\t"
-                        f"t\t{t['act']}\t{t['summary_act']}\twizard\t\\N\twizard:bench\t{at}\t"
-                        f"850.0\t{label}\twizard:bench\t{at}\tf\t{t['observation']}\t{at}\t"
-                        f"{t['belief_state']}\t{t['marginals']}\n"
-                    )
-                if len(chunk) >= 3000:
-                    copy.write("".join(chunk))
-                    chunk = []
-            copy.write("".join(chunk))
+        connection.commit()
+        # One dialog in twenty still has turns waiting for a label.
+        unlabeled = {
+            dialog_id: set(rng.sample(range(TURNS), 2))
+            for dialog_id in range(1, DIALOGS + 1)
+            if rng.random() < 0.05
+        }
+        unlabeled_dialogs = len(unlabeled)
+        # Two connections: the server parses and compresses the JSON on both cores.
+        halves = [range(1, DIALOGS // 2 + 1), range(DIALOGS // 2 + 1, DIALOGS + 1)]
+        with ThreadPoolExecutor(len(halves)) as pool:
+            for done in [pool.submit(copy_turns, url_dsn, fixed, h, unlabeled) for h in halves]:
+                done.result()
         with cursor.copy(
             "COPY dialog_tags (dialog_id, tag, created_by, created_at) FROM STDIN"
         ) as copy:
@@ -235,6 +230,37 @@ def load(url_dsn: str, seed: int) -> dict[str, int]:
         "tags": tags,
         "unlabeled": unlabeled_dialogs,
     }
+
+
+def copy_turns(
+    url_dsn: str,
+    fixed: list[list[dict[str, str]]],
+    dialog_ids: range,
+    unlabeled: dict[int, set[int]],
+) -> None:
+    """COPY the turns of `dialog_ids` on a connection of its own."""
+    with psycopg.connect(url_dsn) as connection, connection.cursor() as cursor:
+        # lz4 compresses the large JSON values several times faster than the default pglz.
+        cursor.execute("SET default_toast_compression = 'lz4'")
+        with cursor.copy(f"COPY turns ({', '.join(TURN_COLUMNS)}) FROM STDIN") as copy:
+            chunk: list[str] = []
+            for dialog_id in dialog_ids:
+                created = START + timedelta(minutes=5 * dialog_id)
+                empty = unlabeled.get(dialog_id, set())
+                for index, t in enumerate(fixed[dialog_id % TEMPLATES]):
+                    at = (created + timedelta(seconds=10 * index)).isoformat()
+                    label = "\\N" if index in empty else t["act"]
+                    chunk.append(
+                        f"{dialog_id}\t{index + 1}\t{at}\t1\t{t['features']}\t{t['suggestion']}\t"
+                        f"t\t{t['act']}\t{t['summary_act']}\twizard\t\\N\twizard:bench\t{at}\t"
+                        f"850.0\t{label}\twizard:bench\t{at}\tf\t{t['observation']}\t{at}\t"
+                        f"{t['belief_state']}\t{t['marginals']}\n"
+                    )
+                if len(chunk) >= 3000:
+                    copy.write("".join(chunk))
+                    chunk = []
+            copy.write("".join(chunk))
+        connection.commit()
 
 
 def extra_versions(url_dsn: str) -> None:
