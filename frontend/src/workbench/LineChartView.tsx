@@ -31,7 +31,6 @@ export function LineChartView({
       chart.current = null;
     };
     // The chart is rebuilt only when its series change; data changes go through update().
-    // eslint-disable-next-line react-hooks/exhaustive-deps
   }, [key, xLabel]);
 
   useEffect(() => {
