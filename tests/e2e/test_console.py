@@ -5,11 +5,13 @@ from __future__ import annotations
 import os
 import time
 
+import pytest
 from playwright.sync_api import Page, expect
 from tests.e2e.conftest import ARTIFACTS, ROOT, log_in, open_console, robot_of, wizard_of
 from tests.e2e.helpers import LongPoll
 from tests.fixtures.live_server import LiveServer
 
+pytestmark = pytest.mark.e2e
 
 def belief_p(page: Page, variable: str, state: str) -> float:
     bar = page.locator(f".belief-var[data-variable='{variable}'] [data-state='{state}']")

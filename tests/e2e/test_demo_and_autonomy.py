@@ -13,6 +13,7 @@ from tests.e2e.demo_server import DemoServer, demo_server
 from tests.e2e.helpers import LongPoll
 from tests.fixtures.live_server import LiveServer
 
+pytestmark = pytest.mark.e2e
 
 @pytest.fixture
 def demo(tmp_path: Path) -> Iterator[DemoServer]:
