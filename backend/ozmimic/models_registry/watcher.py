@@ -40,6 +40,10 @@ class ActiveModelWatcher:
         self._thread: threading.Thread | None = None
 
     def start(self) -> None:
+        # Loading a trained version needs scikit-learn; importing it takes seconds, which the
+        # first switch (and the turns waiting on it) would otherwise pay.
+        import ozmimic.policy  # noqa: F401
+
         self._announced = self._active_id()
         self.bus.add_forwarder(self._saw)
         self._thread = threading.Thread(target=self._loop, name="ozmimic-active-model", daemon=True)
@@ -75,6 +79,7 @@ class ActiveModelWatcher:
             if active == previous:
                 return active
             self._announced = active
+        log.info("model version %s is active (was %s)", active, previous)
         self.bus.publish("model.activated", version_id=active, previous=previous)
         return active
 

@@ -37,8 +37,10 @@ class RetrainScheduler:
         self.executor = executor
         self.outcomes: list[RetrainOutcome] = []
         self._scheduler = BackgroundScheduler(
-            executors={"default": JobThreads(2)},
-            job_defaults={"coalesce": True, "max_instances": 1, "misfire_grace_time": 30},
+            executors={"default": JobThreads(4)},
+            # Checks overlap a running retrain (and return at once) instead of being skipped
+            # with a warning every few seconds.
+            job_defaults={"coalesce": True, "max_instances": 3, "misfire_grace_time": 30},
             timezone="UTC",
         )
         # After a failed dialog-triggered retrain, wait for E more dialogs before retrying,
@@ -46,6 +48,7 @@ class RetrainScheduler:
         self._failed_at: int | None = None
         self._warmed = False
         self._lock = threading.Lock()
+        self._busy = threading.Lock()
 
     @property
     def every_dialogs(self) -> int:
@@ -85,6 +88,8 @@ class RetrainScheduler:
 
     def check_dialogs(self) -> RetrainOutcome | None:
         """Retrain once E dialogs have ended since the last retrain (None: not yet)."""
+        if self._busy.locked():
+            return None  # a retrain of this process is running; its window is being read
         ended, watermark = self._counts()
         since = max(watermark, self._failed_at or 0)
         if ended > since and not self._warmed:
@@ -107,7 +112,8 @@ class RetrainScheduler:
         return self._run(RetrainJob(trigger=f"interval:{minutes:g}min", min_new_dialogs=1))
 
     def _run(self, job: RetrainJob) -> RetrainOutcome:
-        outcome = self.executor.run(job)
+        with self._busy:
+            outcome = self.executor.run(job)
         if outcome.status == "failed":
             log.error("retrain %s failed: %s", job.trigger, outcome.reason)
         with self._lock:
