@@ -13,6 +13,7 @@ from tests.fixtures.live_server import LiveServer
 
 pytestmark = pytest.mark.e2e
 
+
 def belief_p(page: Page, variable: str, state: str) -> float:
     bar = page.locator(f".belief-var[data-variable='{variable}'] [data-state='{state}']")
     return float(bar.get_attribute("data-p") or "nan")

@@ -15,6 +15,7 @@ from tests.fixtures.live_server import LiveServer
 
 pytestmark = pytest.mark.e2e
 
+
 @pytest.fixture
 def demo(tmp_path: Path) -> Iterator[DemoServer]:
     with demo_server(tmp_path) as server:
@@ -60,7 +61,9 @@ def test_supervised_autonomy_executes_the_suggestion_after_a_visible_countdown(
     expect(countdown).to_contain_text("executes in")
     action = poll.join()
     assert action is not None and action["action"] == suggested
-    expect(page.locator(f".act-button[data-act='{suggested}'][data-status='executed']")).to_be_visible()
+    expect(
+        page.locator(f".act-button[data-act='{suggested}'][data-status='executed']")
+    ).to_be_visible()
 
 
 def test_never_auto_acts_wait_for_a_click(page: Page, trained: LiveServer) -> None:

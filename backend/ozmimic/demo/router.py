@@ -67,9 +67,7 @@ def get_demo_visitor(
     return _found(_visitors(request, runtime).get(demo_id), demo_id).out()
 
 
-@router.delete(
-    "/visitors/{demo_id}", operation_id="stopDemoVisitor", response_model=DemoVisitorOut
-)
+@router.delete("/visitors/{demo_id}", operation_id="stopDemoVisitor", response_model=DemoVisitorOut)
 def stop_demo_visitor(
     demo_id: str, request: Request, _: People, runtime: RuntimeDep
 ) -> DemoVisitorOut:
