@@ -226,6 +226,7 @@ class BeliefTracker:
 
     def posterior(self, state: BeliefState) -> Posterior:
         """The posterior of a state; for a state from `update`, the one it returned."""
+        self._check(state)
         if state.act is None or state.prior is None or state.likelihood is None:
             return self._initial_posterior(state)
         _, post = self._step(state.prior, state.act, state.likelihood, state.turn)
@@ -237,6 +238,7 @@ class BeliefTracker:
         """b_t = update(b_{t-1}, a_t, o_t): the state after executing `act` and observing."""
         if act not in self._summary_index:
             raise ValueError(f"unknown system act {act!r} for domain {self.domain.name!r}")
+        self._check(state)
         lam = self.encoder.likelihood(evidence or Evidence(), act)
         joint, post = self._step(state.joint, act, lam, state.turn + 1)
         return (
@@ -256,6 +258,13 @@ class BeliefTracker:
             state, post = self.update(state, act, ev)
             result.append(post)
         return result
+
+    def _check(self, state: BeliefState) -> None:
+        if state.joint.shape != (self._n_carried,):
+            raise ValueError(
+                f"belief state has {state.joint.size} carried values; domain "
+                f"{self.domain.name!r} needs {self._n_carried} (a state of another domain?)"
+            )
 
     # --- the update -------------------------------------------------------------------
     def _step(

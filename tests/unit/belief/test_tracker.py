@@ -181,3 +181,8 @@ def test_long_dialog_stays_normalised(museum, tracker) -> None:
         state, post = tracker.update(state, act, Evidence(user_act=user, attention=rng.random()))
     assert state.joint.sum() == pytest.approx(1.0, abs=1e-12)
     assert np.all(np.isfinite(post.features)) and state.turn == 2000
+
+
+def test_a_state_of_another_shape_is_rejected(tracker) -> None:
+    with pytest.raises(ValueError, match="carried values"):
+        tracker.update(BeliefState(turn=1, joint=np.ones(12) / 12), "present")
