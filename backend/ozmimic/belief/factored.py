@@ -225,6 +225,7 @@ def factored_expected_counts(
     n_chains = len(chains)
     row_blocks: list[list[np.ndarray]] = []  # per turn, per chain: (live, S^c, K^c)
     priors: list[np.ndarray] = []  # α_{t-1} tensors
+    partial: list[np.ndarray] = []
     scale = np.ones((batch.t, batch.n))
     alpha = np.broadcast_to(factored.initial, (batch.n, *factored.initial.shape))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -235,6 +236,10 @@ def factored_expected_counts(
             blocks = [block[acts] for block in transitions]
             predicted = prior
             for c in range(n_chains):
+                if c == n_chains - 1:
+                    # the prior moved through every chain but the last: what the last
+                    # chain's expected counts need, kept for the backward pass
+                    partial.append(predicted)
                 predicted = _contract(predicted, c, blocks[c])
             joint = predicted * batch.likelihood[t, :live]
             c_t = joint.reshape(live, -1).sum(axis=1)
@@ -276,10 +281,13 @@ def factored_expected_counts(
             beta_x[: propagated.shape[0]] = propagated
         message = batch.likelihood[t, :live] * beta_x / scale[t, :live].reshape(live, *ones)
         for c in pair:
-            weighted = priors[t]
-            for d in range(n_chains):
-                if d != c:
-                    weighted = _contract(weighted, d, row_blocks[t][d])
+            if c == n_chains - 1:
+                weighted = partial[t]
+            else:
+                weighted = priors[t]
+                for d in range(n_chains):
+                    if d != c:
+                        weighted = _contract(weighted, d, row_blocks[t][d])
             w = _chain_first(weighted, c)
             b = _chain_first(message, c)
             marginal = np.matmul(w, np.swapaxes(b, 1, 2))  # (live, S^c, K^c)
