@@ -420,6 +420,8 @@ def robot_sim(
             seed=seed,
         )
     )
+    for error in report.errors:
+        console.print(f"[red]{error}[/red]")
     console.print(
         f"{report.dialogs} dialogs, {report.turns} turns in {report.seconds:.1f} s "
         f"({report.turns / max(report.seconds, 1e-9):.1f} turns/s); "

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import hmac
+import logging
+import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Annotated
 
 from fastapi import Depends, Request
@@ -20,6 +23,7 @@ SESSION_COOKIE = "ozmimic_session"
 CSRF_COOKIE = "ozmimic_csrf"
 CSRF_HEADER = "X-CSRF-Token"
 SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+log = logging.getLogger("ozmimic.auth")
 
 
 def _settings(request: Request) -> Settings:
@@ -42,8 +46,7 @@ def get_principal(request: Request) -> Principal:
         with runtime.read_sessionmaker() as session:
             principal, stale = service.principal_from_bearer(session, token.strip())
         if stale:
-            with runtime.sessionmaker.begin() as session:
-                service.touch_token(session, principal.id)
+            _touch_later(runtime, principal.id)
     else:
         cookie_value = request.cookies.get(SESSION_COOKIE)
         if not cookie_value:
@@ -54,6 +57,29 @@ def get_principal(request: Request) -> Principal:
             _check_csrf(request, digest)
     request.state.principal = principal
     return principal
+
+
+# "Last used" is bookkeeping: written by one background thread, at most once a minute per
+# token and process, so no request ever waits for the SQLite write lock because of it.
+_TOUCHER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ozmimic-token-touch")
+_TOUCHED: dict[int, float] = {}
+_TOUCH_EVERY_SECONDS = 60.0
+
+
+def _touch_later(runtime: Runtime, token_id: int) -> None:
+    now = time.monotonic()
+    if now - _TOUCHED.get(token_id, -_TOUCH_EVERY_SECONDS) < _TOUCH_EVERY_SECONDS:
+        return
+    _TOUCHED[token_id] = now
+
+    def touch() -> None:
+        try:
+            with runtime.sessionmaker.begin() as session:
+                service.touch_token(session, token_id)
+        except Exception:
+            log.warning("could not record the last use of token %s", token_id, exc_info=True)
+
+    _TOUCHER.submit(touch)
 
 
 def _check_csrf(request: Request, session_digest: str) -> None:

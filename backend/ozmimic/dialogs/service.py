@@ -12,6 +12,7 @@ from typing import Any
 
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
+from sqlalchemy.orm.attributes import set_committed_value
 
 from ozmimic.auth.principal import Principal
 from ozmimic.db.base import aware, utcnow
@@ -338,8 +339,9 @@ class DialogService:
                 f"turn {body.turn} was observed concurrently; fetch the dialog and retry",
                 field="turn",
             )
-        self.session.flush()
-        self.session.refresh(dialog)
+        # The row now holds `values`; mirror them without another SELECT or UPDATE.
+        for name, value in values.items():
+            set_committed_value(dialog, name, value)
         self._announce_observation(dialog, turn, marginals, done)
         suggestion = None
         if not done:
