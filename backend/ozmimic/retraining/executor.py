@@ -141,4 +141,5 @@ class RetrainExecutor:
                 # atomically; waiting for it would hold up the server's shutdown.
                 with contextlib.suppress(OSError):
                     os.kill(pid, 15)
-            pool.shutdown(wait=False, cancel_futures=True)
+            # The children are ending: joining them is quick and frees their semaphores.
+            pool.shutdown(wait=True, cancel_futures=True)
