@@ -8,6 +8,7 @@ construction, and no scikit-learn object (or pickle) is ever stored.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -83,8 +84,26 @@ class Tree:
     threshold: Array
     value: Array  # (n_nodes, n_outputs); only leaf rows are used
 
+    @cached_property
+    def _lists(self) -> tuple[list[int], list[int], list[int], list[float]]:
+        return (
+            self.left.tolist(),
+            self.right.tolist(),
+            self.feature.tolist(),
+            self.threshold.tolist(),
+        )
+
     def leaves(self, X: Array) -> NDArray[np.int64]:
         """Index of the leaf each row of X falls into (vectorised level by level)."""
+        if X.shape[0] == 1:
+            # One row (a suggestion per turn): a plain walk is ~30x faster than numpy
+            # calls per level, and makes the same float64 comparisons.
+            left, right, feature, threshold = self._lists
+            row = X[0].tolist()
+            at = 0
+            while left[at] >= 0:
+                at = left[at] if row[feature[at]] <= threshold[at] else right[at]
+            return np.array([at], dtype=np.int64)
         node = np.zeros(X.shape[0], dtype=np.int64)
         rows = np.arange(X.shape[0])
         active = self.left[node] >= 0

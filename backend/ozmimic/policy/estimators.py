@@ -17,6 +17,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.svm import LinearSVC
 from sklearn.tree import DecisionTreeClassifier
 from sklearn.utils.class_weight import compute_class_weight
+from threadpoolctl import threadpool_limits
 
 from ozmimic.policy.compiled import (
     Array,
@@ -145,7 +146,9 @@ def fit_gradient_boosting(
         early_stopping=False,
         random_state=random_state,
     )
-    hgb.fit(X, y)
+    # OpenMP threads only contend on small data (and spin badly on a busy machine).
+    with threadpool_limits(limits=1, user_api="openmp"):
+        hgb.fit(X, y)
     stages = tuple(
         tuple(_compile_hgb_predictor(p.nodes) for p in stage) for stage in hgb._predictors
     )

@@ -81,6 +81,7 @@ class ExperimentConfig:
     oracle_dialogs: int = 80
     candidates: tuple[str, ...] = ("linear_svm", "random_forest")
     sampled_dialogs: int = 80  # per retraining, from θ_i, for the classifier only
+    keep_teacher_dataset: bool = True  # D_T joins the classifier's training data
     table_folds: int = 10
     recognizer_mode: str = "nbest"
     max_turns: int = 30
@@ -184,6 +185,7 @@ def prepare_teacher(teacher_name: str, config: ExperimentConfig) -> dict[str, An
             k: model_parameters(DialogModel.from_dict(v, domain)) for k, v in oracle.items()
         },
         "ground_truth": ground_truth,
+        "teacher_dataset": demos.dataset,
         "seconds": time.perf_counter() - started,
     }
 
@@ -221,11 +223,17 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
     )
     retrain_config = config.retrain_config(learn=variant == "dynamic")
     retrain_config.relabel = teacher
-    if config.sampled_dialogs:
+    teacher_dataset: list[LabeledDialog] = (
+        prep["teacher_dataset"] if config.keep_teacher_dataset else []
+    )
+    if config.sampled_dialogs or teacher_dataset:
         sampling_rng = np.random.default_rng([config.seed, TEACHER_NAMES.index(teacher_name), 3])
 
         def augment(model: DialogModel) -> list[LabeledDialog]:
-            return sample_teacher_dialogs(
+            # D_T (re-filtered with θ_i and relabelled by `relabel`) keeps every act the
+            # teacher demonstrated in the training set, as DAgger keeps the expert's
+            # dialogs; fresh dialogs sampled from θ_i cover the current users' states.
+            sampled = sample_teacher_dialogs(
                 teacher,
                 model,
                 sampling_rng,
@@ -233,6 +241,7 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
                 config.max_turns,
                 config.recognizer_mode,
             )
+            return [*teacher_dataset, *sampled]
 
         retrain_config.augment = augment
     lifelong = LifelongConfig(

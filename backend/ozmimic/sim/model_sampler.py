@@ -18,8 +18,9 @@ from ozmimic.sim.recognizer import Recognizer
 from ozmimic.sim.users import UserReaction
 
 ATTENTION = "o_att"
-# A probability that a sampled utterance is mumbled (the recogniser is then unsure).
-MUMBLE = 0.1
+# How often a sampled utterance is mumbled (the recogniser is then unsure): more often
+# than real users do, so the sampled dialogs cover the ask_repeat boundary densely.
+MUMBLE = 0.3
 
 
 def museum_user_act(u_more: str, u_quest: str, system_act: str) -> str:

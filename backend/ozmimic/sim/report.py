@@ -284,7 +284,7 @@ def write_report(result: ExperimentResult, out: Path) -> dict[str, Path]:
             t: {
                 k: v
                 for k, v in p.items()
-                if k not in ("ground_truth", "theta0", "oracle", "pi_star")
+                if k not in ("ground_truth", "theta0", "oracle", "pi_star", "teacher_dataset")
             }
             for t, p in result.preparations.items()
         },

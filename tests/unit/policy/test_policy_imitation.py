@@ -24,7 +24,9 @@ def threshold_data(n: int = 600, seed: int = 0) -> tuple[np.ndarray, np.ndarray]
     return X, y
 
 
-@pytest.mark.parametrize("estimator", ["linear_svm", "decision_tree", "gradient_boosting"])
+@pytest.mark.parametrize(
+    "estimator", ["linear_svm", "decision_tree", "random_forest", "gradient_boosting"]
+)
 def test_round_trip_through_json_gives_identical_predictions(estimator: str) -> None:
     X, y = threshold_data(300)
     policy = ImitationPolicy(estimator=estimator, random_state=0).fit(X, y)
@@ -44,13 +46,15 @@ def test_saved_state_is_plain_json() -> None:
 
 def test_compiled_boosting_matches_scikit_learn() -> None:
     from sklearn.ensemble import HistGradientBoostingClassifier
+    from threadpoolctl import threadpool_limits
 
     X, y = threshold_data(300)
     policy = ImitationPolicy(estimator="gradient_boosting").fit(X, y)
     _, y_idx = np.unique(y, return_inverse=True)
-    reference = HistGradientBoostingClassifier(
-        max_iter=40, learning_rate=0.2, max_leaf_nodes=15, early_stopping=False, random_state=0
-    ).fit(X, y_idx)
+    with threadpool_limits(limits=1, user_api="openmp"):
+        reference = HistGradientBoostingClassifier(
+            max_iter=40, learning_rate=0.2, max_leaf_nodes=15, early_stopping=False, random_state=0
+        ).fit(X, y_idx)
     assert np.allclose(policy.predict_proba(X), reference.predict_proba(X), atol=1e-12)
 
 
@@ -132,3 +136,11 @@ def test_unknown_estimator_is_refused() -> None:
     X, y = threshold_data(50)
     with pytest.raises(ValueError, match="unknown estimator"):
         ImitationPolicy(estimator="magic").fit(X, y)
+
+
+@pytest.mark.parametrize("estimator", ["decision_tree", "random_forest"])
+def test_one_row_predictions_equal_batch_predictions(estimator: str) -> None:
+    X, y = threshold_data(400)
+    policy = ImitationPolicy(estimator=estimator).fit(X, y)
+    rows = np.vstack([policy.predict_proba(X[i]) for i in range(100)])
+    assert np.array_equal(rows, policy.predict_proba(X[:100]))
