@@ -179,6 +179,34 @@ class ReviewRepository:
             query = query.with_for_update()
         return self.session.scalar(query)
 
+    def dialog_with_tags(self, dialog_id: int) -> tuple[Dialog, list[str]] | None:
+        """The dialog and its tags in one round trip (the replay's first query)."""
+        tags = (
+            select(func.aggregate_strings(DialogTag.tag, "\n"))
+            .where(DialogTag.dialog_id == Dialog.id)
+            .scalar_subquery()
+        )
+        query = select(Dialog, tags).where(Dialog.id == dialog_id).options(defer(Dialog.belief))
+        row = self.session.execute(query).first()
+        if row is None:
+            return None
+        return row[0], sorted(row[1].split("\n")) if row[1] else []
+
+    def turns_with_changes(self, dialog_id: int) -> list[tuple[Turn, int]]:
+        """The replay's turns (without φ and filter state) and their annotation counts."""
+        changes = (
+            select(func.count())
+            .where(AnnotationEvent.dialog_id == Turn.dialog_id, AnnotationEvent.turn == Turn.turn)
+            .scalar_subquery()
+        )
+        query = (
+            select(Turn, changes)
+            .where(Turn.dialog_id == dialog_id)
+            .order_by(Turn.turn)
+            .options(defer(Turn.features), defer(Turn.belief_state))
+        )
+        return [(turn, int(count)) for turn, count in self.session.execute(query).all()]
+
     def dialogs(self, dialog_ids: Sequence[int]) -> list[Dialog]:
         if not dialog_ids:
             return []

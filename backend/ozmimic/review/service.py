@@ -168,11 +168,12 @@ class ReviewService:
         return turn
 
     def replay(self, dialog_id: int) -> Replay:
-        dialog = self._dialog(dialog_id)
-        turns = self.repo.turns(dialog.id)
-        changes: dict[int | None, int] = defaultdict(int)
-        for event in self.repo.events([dialog.id]):
-            changes[event.turn] += 1
+        # Three round trips: dialog + tags, turns + change counts, notes.
+        found = self.repo.dialog_with_tags(dialog_id)
+        if found is None:
+            raise NotFound(f"no dialog with id {dialog_id}", field="dialog_id")
+        dialog, tags = found
+        turns = self.repo.turns_with_changes(dialog.id)
         initial = initial_belief(self.session, self.runtime, dialog.model_version_id)
         notes = [
             NoteOut(id=n.id, turn=n.turn, body=n.body, author=n.author, created_at=n.created_at)
@@ -193,9 +194,9 @@ class ReviewService:
             end_reason=dialog.end_reason,
             excluded=bool(dialog.excluded),
             initial_belief=initial,
-            tags=self.repo.tags_of([dialog.id])[dialog.id],
+            tags=tags,
             notes=notes,
-            turns=[replay_turn(t, changes.get(t.turn, 0)) for t in turns],
+            turns=[replay_turn(turn, changes) for turn, changes in turns],
         )
 
     def history(self, dialog_id: int, turn: int | None) -> list[AnnotationEventOut]:
