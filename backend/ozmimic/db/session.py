@@ -71,5 +71,19 @@ async def get_session(request: Request) -> AsyncIterator[Session]:
         await asyncio.shield(run_in_threadpool(_commit, session))
 
 
+def _close(session: Session) -> None:
+    session.close()
+
+
+async def get_read_session(request: Request) -> AsyncIterator[Session]:
+    """A read-only session (plain BEGIN on SQLite): never queues behind writers."""
+    session: Session = request.app.state.runtime.read_sessionmaker()
+    try:
+        yield session
+    finally:
+        await asyncio.shield(run_in_threadpool(_close, session))
+
+
 # scope="function": the commit happens before the response is sent, so a 200 means stored.
 SessionDep = Annotated[Session, Depends(get_session, scope="function")]
+ReadSessionDep = Annotated[Session, Depends(get_read_session, scope="function")]

@@ -11,7 +11,7 @@ from starlette.concurrency import run_in_threadpool
 
 from ozmimic.auth.deps import RequireRole
 from ozmimic.auth.principal import Principal
-from ozmimic.db.session import SessionDep
+from ozmimic.db.session import ReadSessionDep, SessionDep
 from ozmimic.dialogs.idempotency import IdempotentRequest, check_key
 from ozmimic.dialogs.schemas import (
     DecisionIn,
@@ -79,7 +79,7 @@ def create_dialog(
 @router.get("", operation_id="listDialogs", response_model=list[DialogOut])
 def list_dialogs(
     principal: Reader,
-    session: SessionDep,
+    session: ReadSessionDep,
     runtime: RuntimeDep,
     robot: Annotated[str | None, Query(max_length=128)] = None,
     status_filter: Annotated[Literal["open", "ended"] | None, Query(alias="status")] = None,
@@ -92,7 +92,7 @@ def list_dialogs(
 
 @router.get("/{dialog_id}", operation_id="getDialog", response_model=DialogDetail)
 def get_dialog(
-    dialog_id: DialogId, principal: Reader, session: SessionDep, runtime: RuntimeDep
+    dialog_id: DialogId, principal: Reader, session: ReadSessionDep, runtime: RuntimeDep
 ) -> DialogDetail:
     """A dialog with every turn: acts, observations, belief, suggestion, label, timings."""
     return DialogService(session, runtime, principal).detail(dialog_id)

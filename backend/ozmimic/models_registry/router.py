@@ -8,7 +8,7 @@ from fastapi import APIRouter, Path, Request
 from starlette.concurrency import run_in_threadpool
 
 from ozmimic.auth.deps import Admins, People
-from ozmimic.db.session import SessionDep
+from ozmimic.db.session import ReadSessionDep, SessionDep
 from ozmimic.models_registry import service
 from ozmimic.models_registry.schemas import (
     ActiveModelInfo,
@@ -24,19 +24,19 @@ VersionId = Annotated[int, Path(ge=1, le=2**31 - 1)]
 
 
 @router.get("", operation_id="listModels", response_model=list[ModelVersionInfo])
-def list_models(_: People, session: SessionDep) -> list[ModelVersionInfo]:
+def list_models(_: People, session: ReadSessionDep) -> list[ModelVersionInfo]:
     """Every stored version with its metrics (wizard, researcher)."""
     return service.list_versions(session)
 
 
 @router.get("/active", operation_id="getActiveModel", response_model=ActiveModelInfo)
-def get_active_model(_: People, session: SessionDep, runtime: RuntimeDep) -> ActiveModelInfo:
+def get_active_model(_: People, session: ReadSessionDep, runtime: RuntimeDep) -> ActiveModelInfo:
     """The active θ as pgmpy TabularCPDs and its policy's summary (wizard, researcher)."""
     return service.active_info(session, runtime)
 
 
 @router.get("/{version_id}/export", operation_id="exportModel", response_model=ModelExport)
-def export_model(version_id: VersionId, _: People, session: SessionDep) -> ModelExport:
+def export_model(version_id: VersionId, _: People, session: ReadSessionDep) -> ModelExport:
     """θ and the policy exactly as stored (wizard, researcher)."""
     return service.export_version(session, version_id)
 
