@@ -34,8 +34,17 @@ def main() -> None:
     serial = sum(p["seconds"] for p in result.preparations.values()) + sum(
         r["seconds"] for r in result.runs
     )
+    cpu = sum(p["cpu_seconds"] for p in result.preparations.values()) + sum(
+        r["cpu_seconds"] for r in result.runs
+    )
     for run in result.runs:
-        print(f"{run['teacher']:>9} {run['variant']:<8} {run['seconds']:6.1f} s")
+        print(
+            f"{run['teacher']:>9} {run['variant']:<8} {run['seconds']:6.1f} s "
+            f"(cpu {run['cpu_seconds']:5.1f} s)"
+        )
+    print(
+        f"total job CPU time {cpu:.1f} s (the wall time's floor on 2 idle cores: {cpu / 2:.1f} s)"
+    )
     finding = passive_finding(result)
     if finding:
         a = finding["mean_after_horizon"]

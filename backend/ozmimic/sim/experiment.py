@@ -120,7 +120,7 @@ def model_parameters(model: DialogModel) -> dict[str, float]:
 # --- phase 1: demonstrations and ground truth (one per teacher) ---------------------------
 def prepare_teacher(teacher_name: str, config: ExperimentConfig) -> dict[str, Any]:
     """Demonstrations (π*, θ_0), the oracle models θ_k and the labeled ground truth."""
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     domain = load_domain("museum")
     teacher = get_teacher(teacher_name, domain)
     rng = np.random.default_rng([config.seed, TEACHER_NAMES.index(teacher_name), 1])
@@ -187,6 +187,7 @@ def prepare_teacher(teacher_name: str, config: ExperimentConfig) -> dict[str, An
         "ground_truth": ground_truth,
         "teacher_dataset": demos.dataset,
         "seconds": time.perf_counter() - started,
+        "cpu_seconds": time.process_time() - cpu_started,
     }
 
 
@@ -209,7 +210,7 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
     """Algorithm 1 for one teacher and one variant; every number Fig. 4/5 and Table 3 need."""
     from threadpoolctl import threadpool_limits
 
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     domain = load_domain("museum")
     teacher_name = prep["teacher"]
     teacher = get_teacher(teacher_name, domain)
@@ -299,6 +300,7 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
         "timeline": timeline,
         "tables": {str(k): v for k, v in sorted(tables.items())},
         "seconds": time.perf_counter() - started,
+        "cpu_seconds": time.process_time() - cpu_started,
     }
 
 
