@@ -8,22 +8,38 @@ from typing import Any
 
 import numpy as np
 import pytest
+from fastapi.testclient import TestClient
 from sklearn.metrics import confusion_matrix, precision_recall_fscore_support
-from tests.fixtures.app import Api
+from tests.fixtures.app import Api, make_settings
+from tests.fixtures.database import BACKENDS, fresh_database
+from tests.fixtures.seeding import seed_accounts
 from tests.integration.review_helpers import REVIEW, record_dialogs, refiltered, researcher, retrain
 
+from ozmimic.app import create_app
 from ozmimic.belief import DialogModel
 from ozmimic.domain import load_domain
 from ozmimic.policy import ImitationPolicy, get_teacher
 
 
-@pytest.fixture
-def trained(api: Api) -> Iterator[tuple[Api, list[int], dict[str, Any]]]:
-    """Four wizard dialogs and version 2 retrained on them (θ by EM and a policy)."""
-    ids = record_dialogs(api, 4)
-    version = retrain(api)["version"]
-    assert version["id"] == 2 and version["has_policy"]
-    yield api, ids, api.admin.get("/api/v1/models/2/export").json()
+@pytest.fixture(scope="module", params=BACKENDS)
+def trained(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[tuple[Api, list[int], dict[str, Any]]]:
+    """Four wizard dialogs and version 2 retrained on them (θ by EM and a policy), shared
+    by the module's tests (retraining takes seconds); the tests only add to it."""
+    with fresh_database(str(request.param), tmp_path_factory.mktemp("review-metrics")) as url:
+        credentials = seed_accounts(url)
+        with TestClient(create_app(make_settings(url))) as client:
+            api = Api(client, credentials, url)
+            ids = record_dialogs(api, 4)
+            version = retrain(api)["version"]
+            assert version["id"] == 2 and version["has_policy"]
+            yield api, ids, api.admin.get("/api/v1/models/2/export").json()
+
+
+def _ended(api: Api) -> list[int]:
+    rows = researcher(api).get(f"{REVIEW}/dialogs", params={"status": "ended"}).json()["items"]
+    return sorted(row["id"] for row in rows)
 
 
 def _labeled_examples(
@@ -101,11 +117,12 @@ def test_version_metrics_equal_sklearn_on_the_same_turns(
     body = researcher(api).get(f"{REVIEW}/metrics/versions/2")
     assert body.status_code == 200, body.text
     metrics = body.json()
-    features, truth = _labeled_examples(api, ids, export["theta"])
+    ended = _ended(api)
+    features, truth = _labeled_examples(api, ended, export["theta"])
     predicted = list(ImitationPolicy.from_dict(export["policy"]).predict(np.vstack(features)))
     labels = metrics["labels"]
     assert set(labels) == set(truth) | set(predicted)
-    assert metrics["n_turns"] == len(truth) and metrics["n_dialogs"] == len(ids)
+    assert metrics["n_turns"] == len(truth) and metrics["n_dialogs"] == len(ended)
     precision, recall, _, support = precision_recall_fscore_support(
         truth, predicted, labels=labels, zero_division=0
     )
@@ -171,8 +188,8 @@ def test_accuracy_on_subsets_and_intervention_rate(
     suggested = [t for t in turns if t["suggestion"] is not None]
     overrides = [t for t in suggested if t["label"] != t["suggestion"]["action"]]
     assert suggested
-    points = reviewer.get(f"{REVIEW}/metrics/interventions", params={"bucket": 2}).json()["points"]
-    assert [p["last_dialog_id"] for p in points] == [ids[1], ids[3], later]
+    points = reviewer.get(f"{REVIEW}/metrics/interventions", params={"bucket": 4}).json()["points"]
+    assert [p["last_dialog_id"] for p in points] == [ids[3], later]
     assert points[0]["suggested_turns"] == 0 and points[0]["rate"] is None
     assert points[-1]["suggested_turns"] == len(suggested)
     assert points[-1]["overrides"] == len(overrides)
