@@ -355,11 +355,16 @@ def main() -> None:
             no_op = timed(lambda: get("/api/v1/auth/me"), REPEATS)
             picks = filters(rng)
 
+            by_filter: dict[str, list[float]] = {}
+
             def page() -> None:
                 params = next(picks)
+                kind = "+".join(k for k in sorted(params) if k != "created_to")
                 if rng.random() < 0.5:
                     params["cursor"] = rng.randrange(2, DIALOGS)
+                started = time.perf_counter()
                 body = get("/api/v1/review/dialogs", limit=50, **params)
+                by_filter.setdefault(kind, []).append((time.perf_counter() - started) * 1000)
                 assert body["items"] or "created_from" in params or "cursor" in params
 
             pages = timed(page, REPEATS * 2)
@@ -379,6 +384,8 @@ def main() -> None:
         report("bare SELECT 1 round trip", select_one)
         report("GET /api/v1/auth/me (authenticated no-op)", no_op)
         report("list with OFFSET (plain /dialogs, robot)", offsets)
+        for kind, samples in sorted(by_filter.items()):
+            report(f"  page filtered by {kind}", samples)
         report("browse page, keyset, mixed filters", pages)
         report("replay of one 15-turn dialog", replays)
         base = p95(no_op)
