@@ -6,6 +6,7 @@ import json
 import threading
 import time
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -81,8 +82,10 @@ def replicas(tmp_path: Path) -> Iterator[tuple[LiveServer, LiveServer]]:
             for i in (1, 2)
         ]
         try:
-            for server in servers:
-                server.start()
+            # Start both at once: each start waits for its server's /health.
+            with ThreadPoolExecutor(len(servers)) as pool:
+                for started in [pool.submit(server.start) for server in servers]:
+                    started.result()  # re-raises a replica's start-up failure
             yield servers[0], servers[1]
         finally:
             for server in servers:

@@ -58,12 +58,45 @@ def test_scheduler_retrains_after_every_e_ended_dialogs(scheduled_api: Api) -> N
     api, name = scheduled_api, scheduled_api.credentials.robot_name
     for _ in range(E - 1):
         run_dialog(api.robot, api.wizard, name)
+    # A dialog still open while the retrain runs: two turns done.
+    open_id = api.robot.post("/api/v1/dialogs", json={"robot": name}).json()["id"]
+    for turn in (1, 2):
+        decided = api.wizard.post(
+            f"/api/v1/dialogs/{open_id}/decisions", json={"turn": turn, "action": "present"}
+        )
+        assert decided.status_code == 200
+        observed = api.robot.post(
+            f"/api/v1/dialogs/{open_id}/observations",
+            json={"turn": turn, "user_act": "silence"},
+            headers={"Idempotency-Key": f"open-{turn}"},
+        )
+        assert observed.status_code == 200
+    before = api.wizard.get(f"/api/v1/dialogs/{open_id}").json()["turns"]
     time.sleep(1.0)  # five checks of the scheduler
     assert retrained(api) == [], "retrained before E dialogs had ended"
     ids = [run_dialog(api.robot, api.wizard, name)[0]]
     versions = wait_for(lambda: retrained(api), timeout=30)
     assert len(versions) == 1
     version = versions[0]
+    # The open dialog's stored turns are untouched; its next turn uses the new version.
+    after = api.wizard.get(f"/api/v1/dialogs/{open_id}").json()["turns"]
+    assert after == before
+    assert [t["model_version_id"] for t in after] == [1, 1, 1]
+    decided = api.wizard.post(
+        f"/api/v1/dialogs/{open_id}/decisions", json={"turn": 3, "action": "present"}
+    )
+    assert decided.status_code == 200
+    observed = api.robot.post(
+        f"/api/v1/dialogs/{open_id}/observations",
+        json={"turn": 3, "user_act": "silence"},
+        headers={"Idempotency-Key": "open-3"},
+    )
+    assert observed.status_code == 200
+    turns = api.wizard.get(f"/api/v1/dialogs/{open_id}").json()["turns"]
+    assert turns[3]["model_version_id"] == version["id"]
+    # dagger dialogs opened without β take the version's β_{i+1} (until_full: β_1 = 1).
+    dagger = api.robot.post("/api/v1/dialogs", json={"robot": name, "mode": "dagger"}).json()
+    assert version["dagger_beta"] == 1.0 and dagger["beta"] == version["dagger_beta"]
     assert version["trigger"] == f"dialogs:{E}" and version["created_by"] == "scheduler"
     assert version["active"] and version["has_policy"]
     assert ids[0] in version["data_window"] and len(version["data_window"]) == E
@@ -126,3 +159,31 @@ def test_killed_retrain_process_leaves_active_version_serving_and_nothing_writte
             lock = RetrainLock(client.app.state.runtime.engine)  # type: ignore[attr-defined]
             assert wait_for(lock.acquire, timeout=10), "the dead retrain still holds the lock"
             lock.release()
+
+
+def test_interval_trigger_retrains_only_when_dialogs_ended_since(database_url: str) -> None:
+    from ozmimic.app import build_runtime
+    from ozmimic.models_registry.service import ensure_handcrafted_model
+    from ozmimic.retraining import RetrainExecutor, RetrainRunner, RetrainScheduler
+
+    settings = make_settings(database_url, retrain_interval_minutes=30, retrain_executor="thread")
+    runtime = build_runtime(settings)
+    try:
+        with runtime.sessionmaker.begin() as session:
+            ensure_handcrafted_model(session, runtime.domain)
+        runner = RetrainRunner(settings, runtime.engine, runtime.domain)
+        scheduler = RetrainScheduler(
+            settings, runtime.read_sessionmaker, RetrainExecutor(settings, runner)
+        )
+        assert scheduler.run_interval() is None  # nothing ended yet
+        record_dialogs(database_url, simulated_dialogs(4, seed=12))
+        outcome = scheduler.run_interval()
+        assert outcome is not None and outcome.status == "activated", outcome
+        assert scheduler.run_interval() is None  # no new dialog since that retrain
+        with runtime.read_sessionmaker() as session:
+            from ozmimic.models_registry.repository import ModelVersionRepository
+
+            stored = ModelVersionRepository(session).get(outcome.version_id or 0)
+            assert stored is not None and stored.trigger == "interval:30min"
+    finally:
+        runtime.engine.dispose()
