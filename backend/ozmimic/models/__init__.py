@@ -1,5 +1,7 @@
 """SQLAlchemy tables, one file per table. Import this package to register them all."""
 
+# Registers the workbench's indexes on the dialogs and turns tables.
+from ozmimic.models import review_indexes  # noqa: F401
 from ozmimic.models.active_model import ActiveModel
 from ozmimic.models.annotation_event import AnnotationEvent
 from ozmimic.models.api_token import ApiToken
@@ -12,9 +14,6 @@ from ozmimic.models.model_version import ModelVersion
 from ozmimic.models.turn import Turn
 from ozmimic.models.user import User
 from ozmimic.models.web_session import WebSession
-
-# Registers the workbench's indexes on the dialogs and turns tables.
-from ozmimic.models import review_indexes  # noqa: E402, F401, I001
 
 __all__ = [
     "ActiveModel",
