@@ -123,9 +123,14 @@ def plot_fig4(result: ExperimentResult, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     labels = [label for label, _, _ in FIG4_PARAMETERS]
-    fig, axes = plt.subplots(1, len(labels), figsize=(4.2 * len(labels), 3.6), squeeze=False)
+    ncols = 3
+    nrows = -(-len(labels) // ncols)
+    fig, grid = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.4 * nrows), squeeze=False)
+    axes_flat = list(grid.flat)
+    for ax in axes_flat[len(labels) :]:
+        ax.axis("off")
     changes = result.config.changes
-    for ax, label in zip(axes[0], labels, strict=True):
+    for ax, label in zip(axes_flat, labels, strict=False):
         for run in result.runs:
             if run["variant"] != "dynamic":
                 continue
@@ -137,6 +142,7 @@ def plot_fig4(result: ExperimentResult, path: Path) -> None:
         ax.set_title(label, fontsize=8)
         ax.set_xlabel("dialog")
         ax.set_ylim(-0.02, 1.02)
+    axes = grid
     axes[0][0].set_ylabel("probability")
     axes[0][0].legend(fontsize=8)
     types = " → ".join(result.config.user_types)
@@ -171,7 +177,7 @@ def plot_fig5(result: ExperimentResult, path: Path) -> None:
         for c in result.config.changes:
             ax.axvline(c, color="grey", linestyle=":", linewidth=1)
         ax.set_title(f"{run['teacher']}, {run['variant']}", fontsize=9)
-        ax.set_ylim(0.4, 1.01)
+        ax.set_ylim(0.0, 1.02)
         ax.set_xlabel("dialog")
     for row in axes:
         row[0].set_ylabel("accuracy")
