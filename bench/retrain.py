@@ -174,7 +174,9 @@ def main() -> None:
         for k, v in version["timings"].items()
         if k != "total_seconds"
     )
+    idle = first.json()["version"]["timings"]["total_seconds"]
     print(f"retrain: {job_seconds:.2f} s in the job ({stages}); {wall:.2f} s API call")
+    print(f"the same retrain with no robots (the warm-up one): {idle:.2f} s")
     print(
         f"observation p99 before the retrain: {p99_before:.1f} ms ({len(before)} turns); "
         f"during it: {p99_during:.1f} ms ({len(during)} turns); "
