@@ -187,3 +187,49 @@ def test_interval_trigger_retrains_only_when_dialogs_ended_since(database_url: s
             assert stored is not None and stored.trigger == "interval:30min"
     finally:
         runtime.engine.dispose()
+
+
+def test_ozmimic_worker_retrains_without_http_and_stops_on_sigterm(tmp_path: Any) -> None:
+    import subprocess
+    import sys
+
+    from sqlalchemy import create_engine, text
+    from tests.fixtures.database import sqlite_database
+
+    with sqlite_database(tmp_path) as url:
+        env = {
+            **os.environ,
+            "OZMIMIC_DATABASE_URL": url,
+            "OZMIMIC_RETRAIN_EVERY_DIALOGS": "5",
+            "OZMIMIC_RETRAIN_CHECK_SECONDS": "0.3",
+            "OZMIMIC_RETRAIN_EXECUTOR": "thread",
+            "OZMIMIC_LOG_FORMAT": "text",
+        }
+        log = (tmp_path / "worker.log").open("wb")
+        worker = subprocess.Popen(
+            [sys.executable, "-m", "ozmimic", "worker"], env=env, stdout=log, stderr=log
+        )
+        engine = create_engine(url)
+        try:
+
+            def versions() -> list[Any]:
+                with engine.connect() as connection:
+                    return list(
+                        connection.execute(text("SELECT id, trigger FROM model_versions")).all()
+                    )
+
+            # The worker seeds version 1 (it migrates and starts like a server, minus HTTP).
+            assert wait_for(versions, timeout=60), (tmp_path / "worker.log").read_text()
+            record_dialogs(url, simulated_dialogs(4, seed=13))
+            time.sleep(1.5)
+            assert len(versions()) == 1, "retrained before E dialogs had ended"
+            record_dialogs(url, simulated_dialogs(1, seed=14))
+            rows = wait_for(lambda: len(versions()) == 2 and versions(), timeout=60)
+            assert rows and rows[-1][1] == "dialogs:5", (tmp_path / "worker.log").read_text()
+            worker.send_signal(signal.SIGTERM)
+            assert worker.wait(30) == 0
+        finally:
+            if worker.poll() is None:
+                worker.kill()
+            log.close()
+            engine.dispose()
