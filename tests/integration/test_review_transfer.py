@@ -95,7 +95,7 @@ def test_model_exports_as_bif_that_pgmpy_reads_and_as_json(api: Api) -> None:
     domain = load_domain("museum")
     assert DialogModel.from_dict(as_json["theta"], domain) == DialogModel.from_domain(domain)
     assert as_json["policy"] is None and as_json["model_version_id"] == 1
-    assert researcher(api).get(f"{REVIEW}/export/models/77.json").status_code == 503
+    assert researcher(api).get(f"{REVIEW}/export/models/77.json").status_code == 404
 
 
 def test_woz_csv_import_filters_each_dialog_with_the_current_model(api: Api) -> None:
