@@ -92,7 +92,9 @@ class RetrainScheduler:
             return None  # a retrain of this process is running; its window is being read
         ended, watermark = self._counts()
         since = max(watermark, self._failed_at or 0)
-        if ended > since and not self._warmed:
+        # Start the retrain process (seconds of imports) once half of E is in, so it is
+        # ready when the retrain is due, without spawning it for every short-lived server.
+        if not self._warmed and ended - since >= max(1, self.every_dialogs // 2):
             self._warmed = True
             self.executor.warm()
         if ended - since < self.every_dialogs:
