@@ -12,7 +12,7 @@ from fastapi.responses import PlainTextResponse, StreamingResponse
 
 from ozmimic.auth.deps import People, RequireRole
 from ozmimic.auth.principal import Principal
-from ozmimic.db.session import SessionDep
+from ozmimic.db.session import ReadSessionDep, SessionDep
 from ozmimic.errors import InvalidInput
 from ozmimic.review import transfer
 from ozmimic.review.evaluation import Evaluator
@@ -81,7 +81,7 @@ Filters = Annotated[DialogFilter, Depends(dialog_filter)]
 @router.get("/dialogs", operation_id="browseDialogs", response_model=DialogPage)
 def browse_dialogs(
     principal: People,
-    session: SessionDep,
+    session: ReadSessionDep,
     runtime: RuntimeDep,
     filters: Filters,
     cursor: Annotated[int | None, Query(ge=1, description="next_cursor of the last page")] = None,
@@ -93,7 +93,7 @@ def browse_dialogs(
 
 @router.get("/dialogs/{dialog_id}", operation_id="replayDialog", response_model=Replay)
 def replay_dialog(
-    dialog_id: DialogId, principal: People, session: SessionDep, runtime: RuntimeDep
+    dialog_id: DialogId, principal: People, session: ReadSessionDep, runtime: RuntimeDep
 ) -> Replay:
     """A dialog turn by turn: acts, observations, b_t, suggestions, labels, notes, tags."""
     return ReviewService(session, runtime, principal).replay(dialog_id)
@@ -107,7 +107,7 @@ def replay_dialog(
 def get_counterfactual(
     dialog_id: DialogId,
     _: People,
-    session: SessionDep,
+    session: ReadSessionDep,
     runtime: RuntimeDep,
     version: Annotated[
         int | None, Query(ge=1, description="model version (default: active)")
@@ -126,7 +126,7 @@ def get_counterfactual(
 def get_annotation_history(
     dialog_id: DialogId,
     principal: People,
-    session: SessionDep,
+    session: ReadSessionDep,
     runtime: RuntimeDep,
     turn: Annotated[int | None, Query(ge=1)] = None,
 ) -> list[AnnotationEventOut]:
@@ -219,14 +219,14 @@ def add_dialog_note(
 
 
 @router.get("/tags", operation_id="listTags", response_model=list[TagCount])
-def list_tags(principal: People, session: SessionDep, runtime: RuntimeDep) -> list[TagCount]:
+def list_tags(principal: People, session: ReadSessionDep, runtime: RuntimeDep) -> list[TagCount]:
     """Every tag in use and how many dialogs carry it."""
     return ReviewService(session, runtime, principal).tags()
 
 
 @router.get("/reviewers", operation_id="listReviewers", response_model=list[ReviewerCount])
 def list_reviewers(
-    principal: People, session: SessionDep, runtime: RuntimeDep
+    principal: People, session: ReadSessionDep, runtime: RuntimeDep
 ) -> list[ReviewerCount]:
     """Everyone who changed a label, with how many changes."""
     return ReviewService(session, runtime, principal).reviewers()
@@ -235,7 +235,7 @@ def list_reviewers(
 @router.get("/agreement", operation_id="getAgreement", response_model=Agreement)
 def get_agreement(
     principal: People,
-    session: SessionDep,
+    session: ReadSessionDep,
     runtime: RuntimeDep,
     reviewer_a: Annotated[str, Query(max_length=128)],
     reviewer_b: Annotated[str, Query(max_length=128)],
@@ -253,7 +253,7 @@ def get_agreement(
 def get_version_metrics(
     version_id: Annotated[int, Path(ge=1)],
     _: People,
-    session: SessionDep,
+    session: ReadSessionDep,
     runtime: RuntimeDep,
     tag: Annotated[str | None, Query(pattern=TAG_PATTERN)] = None,
     last: Annotated[int, Query(ge=1, le=2000, description="newest N ended dialogs")] = 500,
@@ -269,7 +269,7 @@ def get_version_metrics(
 )
 def get_parameter_history(
     _: People,
-    session: SessionDep,
+    session: ReadSessionDep,
     runtime: RuntimeDep,
     variable: Annotated[list[str] | None, Query(description="e.g. g_more, u_quest")] = None,
 ) -> ParameterHistory:
@@ -280,7 +280,7 @@ def get_parameter_history(
 @router.get("/metrics/accuracy", operation_id="getAccuracyHistory", response_model=AccuracyHistory)
 def get_accuracy_history(
     _: People,
-    session: SessionDep,
+    session: ReadSessionDep,
     runtime: RuntimeDep,
     subset: Annotated[list[str], Query(description="tags naming ground-truth subsets")],
     version: Annotated[list[int] | None, Query()] = None,
@@ -294,7 +294,7 @@ def get_accuracy_history(
 )
 def get_interventions(
     _: People,
-    session: SessionDep,
+    session: ReadSessionDep,
     runtime: RuntimeDep,
     bucket: Annotated[int, Query(ge=1, le=1000)] = 20,
     last: Annotated[int, Query(ge=1, le=100_000)] = 2000,
@@ -359,7 +359,7 @@ def export_turns_csv(_: People, runtime: RuntimeDep, filters: Filters) -> Stream
 def export_model_bif(
     version: Annotated[str, Path(pattern=r"^(active|[0-9]{1,10})$")],
     _: People,
-    session: SessionDep,
+    session: ReadSessionDep,
     runtime: RuntimeDep,
 ) -> PlainTextResponse:
     """θ of a version (or `active`) as a BIF two-slice network (pgmpy reads it)."""
@@ -379,7 +379,7 @@ def export_model_bif(
 def export_model_json(
     version: Annotated[str, Path(pattern=r"^(active|[0-9]{1,10})$")],
     _: People,
-    session: SessionDep,
+    session: ReadSessionDep,
     runtime: RuntimeDep,
 ) -> PlainTextResponse:
     """θ (DialogModel.to_dict) and the policy (ImitationPolicy.to_dict) of a version."""
