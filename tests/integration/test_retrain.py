@@ -175,3 +175,14 @@ def test_min_new_dialogs_is_rechecked_under_the_lock(runtime: Runtime) -> None:
     again = runner_of(runtime).run(job)
     assert again.status == "skipped" and "new ended dialogs" in again.reason
     assert len(versions(runtime)) == 2
+
+
+def test_a_window_that_is_all_held_out_trains_on_it_without_a_gate(runtime: Runtime) -> None:
+    url = runtime.settings.database_url
+    record_dialogs(url, simulated_dialogs(3, seed=15), excluded=True)  # ids 1-3: no labels
+    record_dialogs(url, simulated_dialogs(1, seed=16))  # id 4: held out (4 % 4 == 0)
+    outcome = runner_of(runtime).run(RetrainJob(trigger="test", horizon=1))
+    assert outcome.status == "activated", outcome.reason
+    version = versions(runtime)[-1]
+    assert version.data_window == [4] and version.metrics["n_held_out_dialogs"] == 0
+    assert "no held-out teacher data" in version.gate["reason"]

@@ -133,6 +133,9 @@ class RetrainRunner:
         if not len(window):
             return RetrainOutcome("failed", "no ended dialog with observed turns to learn from")
         train, held_out = window.split(self.settings.retrain_holdout_every)
+        if train.labeled_turns() == 0 and held_out.labeled_turns() > 0:
+            # A tiny window that is all held out: train on it and compare on nothing.
+            train, held_out = window, Window([], [])
         if train.labeled_turns() == 0:
             return RetrainOutcome(
                 "failed",
