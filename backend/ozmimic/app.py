@@ -29,7 +29,9 @@ from ozmimic.models_registry.cache import ActiveModelCache
 from ozmimic.models_registry.router import router as models_router
 from ozmimic.models_registry.service import ensure_handcrafted_model
 from ozmimic.ops.middleware import ObservabilityMiddleware
+from ozmimic.ops.openapi import document_error_bodies
 from ozmimic.ops.router import router as ops_router
+from ozmimic.ops.storage_errors import install_storage_error_handlers
 from ozmimic.review.router import router as review_router
 from ozmimic.runtime import Runtime
 from ozmimic.settings import Settings, get_settings
@@ -100,6 +102,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
     )
     install_error_handlers(app)
+    install_storage_error_handlers(app)
+    document_error_bodies(app)
     app.add_middleware(
         BodySizeLimitMiddleware,
         max_bytes=settings.max_body_bytes,

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from datetime import UTC, datetime
+from typing import Any
 
-from sqlalchemy import MetaData
+from sqlalchemy import DateTime, MetaData, event
+from sqlalchemy import inspect as sa_inspect
 from sqlalchemy.orm import DeclarativeBase
 
 NAMING_CONVENTION = {
@@ -29,3 +31,34 @@ def utcnow() -> datetime:
 def aware(moment: datetime) -> datetime:
     """SQLite returns naive datetimes for timezone=True columns; they were stored as UTC."""
     return moment if moment.tzinfo else moment.replace(tzinfo=UTC)
+
+
+# SQLite stores timestamps without their zone, so rows come back naive though they were
+# written in UTC; answered as-is they would read as local time ("…T14:04:59", not RFC 3339).
+# Every timezone-aware column is made aware again as rows load, in one place for all tables.
+_AWARE_COLUMNS: dict[type, tuple[str, ...]] = {}
+
+
+def _aware_columns(cls: type) -> tuple[str, ...]:
+    keys = _AWARE_COLUMNS.get(cls)
+    if keys is None:
+        mapper: Any = sa_inspect(cls)
+        keys = tuple(
+            attr.key
+            for attr in mapper.column_attrs
+            if isinstance(attr.columns[0].type, DateTime) and attr.columns[0].type.timezone
+        )
+        _AWARE_COLUMNS[cls] = keys
+    return keys
+
+
+def _restore_utc(target: Any, *_: Any) -> None:
+    state = target.__dict__
+    for key in _aware_columns(type(target)):
+        value = state.get(key)
+        if isinstance(value, datetime) and value.tzinfo is None:
+            state[key] = value.replace(tzinfo=UTC)
+
+
+event.listen(Base, "load", _restore_utc, propagate=True)
+event.listen(Base, "refresh", _restore_utc, propagate=True)

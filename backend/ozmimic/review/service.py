@@ -21,6 +21,7 @@ from ozmimic.db.session import on_commit
 from ozmimic.errors import Conflict, InvalidInput, NotFound
 from ozmimic.models import AnnotationEvent, Dialog, DialogNote, DialogTag, Turn
 from ozmimic.models_registry.cache import LoadedModel
+from ozmimic.models_registry.repository import ModelVersionRepository
 from ozmimic.review.repository import DialogFilter, ReviewRepository
 from ozmimic.review.schemas import (
     Agreement,
@@ -43,6 +44,9 @@ def model_for(session: Session, runtime: Runtime, version_id: int | None) -> Loa
     """The model version a dialog ran with (the active one for imported dialogs)."""
     if version_id is None:
         return runtime.models.get(session)
+    # A version the caller named that does not exist is their mistake (404), not an outage.
+    if ModelVersionRepository(session).get(version_id) is None:
+        raise NotFound(f"no model version {version_id}", field="version")
     return runtime.models.version(session, version_id)
 
 

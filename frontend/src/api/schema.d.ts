@@ -1523,10 +1523,48 @@ export interface components {
             /** Reason */
             reason?: string | null;
         };
-        /** HTTPValidationError */
+        /** FieldProblem */
+        FieldProblem: {
+            /** Field */
+            field: string;
+            /** Message */
+            message: string;
+            /** Type */
+            type: string;
+        };
+        /**
+         * ErrorBody
+         * @description Every error answer: a code, a readable message, the field it is about (if any).
+         */
         HTTPValidationError: {
-            /** Detail */
-            detail?: components["schemas"]["ValidationError"][];
+            /**
+             * Detail
+             * @description Same as message (for clients expecting FastAPI's key)
+             */
+            detail: string;
+            /**
+             * Error
+             * @description Machine-readable code, e.g. validation_error, forbidden
+             */
+            error: string;
+            /**
+             * Errors
+             * @description 422 only: every problem found
+             * @default null
+             */
+            errors?: components["schemas"]["FieldProblem"][] | null;
+            /**
+             * Field
+             * @description The request field at fault, if one is
+             */
+            field: string | null;
+            /**
+             * Message
+             * @description Readable explanation naming the field
+             */
+            message: string;
+        } & {
+            [key: string]: unknown;
         };
         /** Health */
         Health: {
@@ -2309,19 +2347,6 @@ export interface components {
             role: "robot" | "wizard" | "researcher" | "admin";
             /** Username */
             username: string;
-        };
-        /** ValidationError */
-        ValidationError: {
-            /** Context */
-            ctx?: Record<string, never>;
-            /** Input */
-            input?: unknown;
-            /** Location */
-            loc: (string | number)[];
-            /** Message */
-            msg: string;
-            /** Error Type */
-            type: string;
         };
         /** VariableInfo */
         VariableInfo: {
