@@ -17,6 +17,7 @@ from ozmimic.auth.limiter import LoginRateLimiter
 from ozmimic.auth.router import router as auth_router
 from ozmimic.db.engine import is_sqlite, make_engine, make_sessionmaker
 from ozmimic.db.migrate import project_root
+from ozmimic.demo.router import router as demo_router
 from ozmimic.dialogs.router import router as dialogs_router
 from ozmimic.domain import load_domain
 from ozmimic.domain_api.router import router as domain_router
@@ -126,6 +127,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         models_router,
         events_router,
         review_router,
+        demo_router,
     ):
         app.include_router(router)
     _mount_console(app, static_root(settings))

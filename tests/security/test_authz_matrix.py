@@ -129,6 +129,11 @@ ROUTES: dict[tuple[str, str], Entry] = {
         200,
         on_dialog("observed_dialog", "/turns/1/label", json={"label": "present"}),
     ),
+    ("PATCH", "/api/v1/dialogs/{dialog_id}"): Entry(
+        frozenset({"wizard", "admin"}),
+        200,
+        on_dialog("open_dialog", json={"mode": "dagger", "beta": 0.5}),
+    ),
     ("POST", "/api/v1/dialogs/{dialog_id}/end"): Entry(
         ROBOT_OR_WIZARD, 200, on_dialog("open_dialog", "/end", json={"reason": "test"}), owned=True
     ),
@@ -213,6 +218,18 @@ ROUTES: dict[tuple[str, str], Entry] = {
             "/api/v1/review/import/woz-csv",
             csv_upload("d.csv", "dialog,turn,act,user_act\n")(w)[1],
         ),
+    ),
+    # Starting a demo visitor starts a simulated robot thread against this server.
+    ("POST", "/api/v1/demo/visitors"): Entry(
+        PEOPLE, 202, fixed("/api/v1/demo/visitors", json={"user_type": "passive"})
+    ),
+    ("GET", "/api/v1/demo/visitors"): Entry(PEOPLE, 200, fixed("/api/v1/demo/visitors")),
+    # Allowed callers reach the handler: an unknown demo id is their 404.
+    ("GET", "/api/v1/demo/visitors/{demo_id}"): Entry(
+        PEOPLE, 404, fixed("/api/v1/demo/visitors/unknown")
+    ),
+    ("DELETE", "/api/v1/demo/visitors/{demo_id}"): Entry(
+        PEOPLE, 404, fixed("/api/v1/demo/visitors/unknown")
     ),
 }
 

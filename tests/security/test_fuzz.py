@@ -29,6 +29,9 @@ NEGATIVE_EXAMPLES = 30
 # Operations that cannot be fuzzed blindly: an endless stream, and revoking (which would
 # revoke the fuzzer's own token, id 1, and turn every later case into a 401).
 NOT_FUZZED = {"streamEvents", "revokeToken"}
+# Valid inputs start a polling robot thread each (at most 8 run; the rest are 409s) that
+# would load the server for the rest of the fuzz run: only invalid inputs are fuzzed.
+NEGATIVE_ONLY = {"startDemoVisitor"}
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +74,8 @@ def _cases() -> list[tuple[str, GenerationMode]]:
         for op in item.values():
             if op["operationId"] in NOT_FUZZED:
                 continue
-            cases.append((op["operationId"], GenerationMode.POSITIVE))
+            if op["operationId"] not in NEGATIVE_ONLY:
+                cases.append((op["operationId"], GenerationMode.POSITIVE))
             if op.get("parameters") or op.get("requestBody"):
                 cases.append((op["operationId"], GenerationMode.NEGATIVE))
     return sorted(cases)

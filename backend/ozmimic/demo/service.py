@@ -16,6 +16,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from ozmimic.auth import service as auth_service
 from ozmimic.belief import Evidence
 from ozmimic.demo.schemas import DemoVisitorCreate, DemoVisitorOut
+from ozmimic.errors import Conflict
 from ozmimic.sim.recognizer import Recognizer
 from ozmimic.sim.users import make_user
 
@@ -24,6 +25,8 @@ POLL_SECONDS = 20
 # A demo nobody attends to must not live for ever (and keep its robot token valid).
 MAX_IDLE_SECONDS = 15 * 60
 MAX_TURNS = 100
+# Each demo robot is a thread polling this server: bound them so nobody can flood it.
+MAX_RUNNING_VISITORS = 8
 # The token is committed with the request that started the demo; until then it is unknown.
 UNAUTHORISED_RETRY_SECONDS = 10.0
 
@@ -167,6 +170,13 @@ class DemoVisitors:
         The thread's first request waits for that transaction to commit (on SQLite the
         request holds the write lock), so nothing here may wait for the thread.
         """
+        with self._lock:
+            running = sum(d.status in ("starting", "running") for d in self._robots.values())
+        if running >= MAX_RUNNING_VISITORS:
+            raise Conflict(
+                f"{running} demo visitors are already running (at most "
+                f"{MAX_RUNNING_VISITORS}); stop one with DELETE /api/v1/demo/visitors/{{id}}"
+            )
         demo_id = secrets.token_hex(4)
         robot = f"demo-{request.user_type}-{demo_id}"
         record, token = auth_service.create_token(

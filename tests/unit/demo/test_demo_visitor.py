@@ -131,3 +131,33 @@ def test_seeded_demo_visitors_behave_the_same(server: DemoServer) -> None:
         observations.append([t["observation"] for t in detail["turns"][:2]])
     assert observations[0] == observations[1]
     assert all(o is not None for o in observations[0])
+
+
+def test_running_demo_visitors_are_bounded_and_a_stopped_one_frees_its_place(
+    server: DemoServer, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from ozmimic.demo import service as demo_service
+
+    with _as(server, server.credentials.admin_token) as client:
+        running = [
+            d
+            for d in client.get("/api/v1/demo/visitors").json()
+            if d["status"] in ("starting", "running")
+        ]
+        # The server runs in this process: lower its bound to what runs now, plus one.
+        monkeypatch.setattr(demo_service, "MAX_RUNNING_VISITORS", len(running) + 1)
+        first = _start(client, user_type="passive", mode="wizard")
+        refused = client.post("/api/v1/demo/visitors", json={"user_type": "chatter"})
+        assert refused.status_code == 409, refused.text
+        assert "demo visitors are already running" in refused.json()["message"]
+        stopped = client.delete(f"/api/v1/demo/visitors/{first['id']}")
+        assert stopped.status_code == 200
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            status = client.get(f"/api/v1/demo/visitors/{first['id']}").json()["status"]
+            if status not in ("starting", "running"):
+                break
+            time.sleep(0.05)
+        again = client.post("/api/v1/demo/visitors", json={"user_type": "chatter"})
+        assert again.status_code == 202, again.text
+        client.delete(f"/api/v1/demo/visitors/{again.json()['id']}")
