@@ -238,6 +238,26 @@ def user_create(
     console.print(f"user {name} ({role}) created")
 
 
+@user_app.command("set-role")
+def user_set_role(
+    name: Annotated[str, typer.Argument(help="Username.")],
+    role: Annotated[str, typer.Option(help="wizard | researcher | admin")],
+) -> None:
+    """Change a user's role (audited as user.role_changed, actor "cli")."""
+    from ozmimic.auth import service
+    from ozmimic.errors import ServiceError
+
+    with _session(_settings()) as session:
+        try:
+            user = service.find_user(session, username=name)
+            old = user.role
+            service.update_user(session, user, actor="cli", role=role)
+        except ServiceError as error:
+            console.print(f"[red]{error.message}[/red]")
+            raise typer.Exit(1) from error
+    console.print(f"user {name}: {old} -> {role}")
+
+
 @contextmanager
 def _runtime() -> Iterator[Runtime]:
     from ozmimic.app import build_runtime

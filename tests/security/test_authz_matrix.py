@@ -70,6 +70,10 @@ def new_user(world: World) -> Request:
     return "/api/v1/users", {"json": body}
 
 
+def promote(world: World) -> Request:
+    return f"/api/v1/users/{world.user_id()}", {"json": {"role": "researcher"}}
+
+
 def revoke(world: World) -> Request:
     return f"/api/v1/tokens/{world.token_id()}", {}
 
@@ -100,6 +104,7 @@ ROUTES: dict[tuple[str, str], Entry] = {
     ("DELETE", "/api/v1/tokens/{token_id}"): Entry(ADMIN, 200, revoke),
     ("GET", "/api/v1/users"): Entry(ADMIN, 200, fixed("/api/v1/users")),
     ("POST", "/api/v1/users"): Entry(ADMIN, 201, new_user),
+    ("PATCH", "/api/v1/users/{user_id}"): Entry(ADMIN, 200, promote),
     ("GET", "/api/v1/audit"): Entry(ADMIN, 200, fixed("/api/v1/audit")),
     ("GET", "/api/v1/domain"): Entry(READERS, 200, fixed("/api/v1/domain")),
     ("POST", "/api/v1/dialogs"): Entry(

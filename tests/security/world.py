@@ -77,6 +77,14 @@ class World:
         )
         return int(self._ok(created)["id"])
 
+    def user_id(self) -> int:
+        """A fresh wizard account (admin), for role changes."""
+        body = {"username": self.name("person-"), "password": "a-long-password", "role": "wizard"}
+        created = self.http.post(
+            "/api/v1/users", json=body, headers=self._as(self.credentials.admin_token)
+        )
+        return int(self._ok(created)["id"])
+
     def revoked_token(self) -> str:
         created = self._ok(
             self.http.post(

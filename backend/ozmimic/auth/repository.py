@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from ozmimic.models import ApiToken, AuditEntry, User, WebSession
@@ -23,6 +23,10 @@ class UserRepository:
 
     def list(self) -> list[User]:
         return list(self.session.scalars(select(User).order_by(User.id)))
+
+    def active_admins(self) -> int:
+        query = select(func.count(User.id)).where(User.role == "admin", User.is_active.is_(True))
+        return int(self.session.scalar(query) or 0)
 
     def exists_with_role(self, role: str) -> bool:
         return self.session.scalar(select(User.id).where(User.role == role).limit(1)) is not None

@@ -22,6 +22,7 @@ from ozmimic.auth.schemas import (
     TokenInfo,
     UserCreate,
     UserInfo,
+    UserUpdate,
 )
 from ozmimic.db.session import SessionDep
 from ozmimic.errors import NotAuthenticated, TooManyRequests
@@ -137,6 +138,16 @@ def create_user(body: UserCreate, principal: Admins, session: SessionDep) -> Use
     """Create a wizard, researcher or admin account (admin)."""
     user = service.create_user(session, body.username, body.password, body.role, principal.label)
     return UserInfo.model_validate(user)
+
+
+@router.patch("/users/{user_id}", operation_id="updateUser", response_model=UserInfo)
+def update_user(user_id: int, body: UserUpdate, principal: Admins, session: SessionDep) -> UserInfo:
+    """Change a user's role or disable their login; audited (admin)."""
+    user = service.find_user(session, user_id=user_id)
+    updated = service.update_user(
+        session, user, principal.label, role=body.role, disabled=body.disabled
+    )
+    return UserInfo.model_validate(updated)
 
 
 @router.get("/audit", operation_id="listAuditLog", response_model=list[AuditEntryInfo])

@@ -6,7 +6,7 @@ from datetime import datetime
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from ozmimic.auth.roles import Role
+from ozmimic.auth.roles import PersonRole, Role
 
 USERNAME_PATTERN = r"^[A-Za-z0-9_.@-]{1,64}$"
 
@@ -62,6 +62,14 @@ class UserCreate(BaseModel):
     username: str = Field(pattern=USERNAME_PATTERN)
     password: str = Field(min_length=8, max_length=256)
     role: Role
+
+
+class UserUpdate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    role: PersonRole | None = Field(default=None, description="New role; omitted: unchanged")
+    disabled: bool | None = Field(
+        default=None, description="true: the user can no longer log in; omitted: unchanged"
+    )
 
 
 class UserInfo(BaseModel):

@@ -54,6 +54,49 @@ def set_password(session: Session, username: str, password: str, actor: str) -> 
     return user
 
 
+def find_user(session: Session, user_id: int | None = None, username: str | None = None) -> User:
+    """The user by id or by name; NotFound naming the field that was given."""
+    users = UserRepository(session)
+    if user_id is not None:
+        user = users.by_id(user_id)
+        if user is None:
+            raise NotFound(f"no user with id {user_id}", field="user_id")
+        return user
+    user = users.by_username(username or "")
+    if user is None:
+        raise NotFound(f"no user {username!r}", field="username")
+    return user
+
+
+def update_user(
+    session: Session, user: User, actor: str, role: str | None = None, disabled: bool | None = None
+) -> User:
+    """Change a user's role and/or disable them; each real change gets an audit entry."""
+    if role is not None and role not in PERSON_ROLES:
+        raise InvalidInput(f"role must be one of {', '.join(PERSON_ROLES)}", field="role")
+    new_role = role if role is not None else user.role
+    new_active = (not disabled) if disabled is not None else user.is_active
+    # Without an active admin nobody could create users or tokens again but the CLI.
+    was_admin = user.role == "admin" and user.is_active
+    stays_admin = new_role == "admin" and new_active
+    if was_admin and not stays_admin and UserRepository(session).active_admins() <= 1:
+        raise Conflict(
+            "the last active admin cannot be demoted or disabled",
+            field="role" if new_role != "admin" else "disabled",
+        )
+    audit = AuditRepository(session)
+    target = f"user:{user.username}"
+    if new_role != user.role:
+        audit.record(actor, "user.role_changed", target, old=user.role, new=new_role)
+        user.role = new_role
+    if new_active != user.is_active:
+        action = "user.enabled" if new_active else "user.disabled"
+        audit.record(actor, action, target, old=user.is_active, new=new_active)
+        user.is_active = new_active
+    session.flush()
+    return user
+
+
 def authenticate(session: Session, username: str, password: str) -> User | None:
     user = UserRepository(session).by_username(username)
     ok = security.verify_password(user.password_hash if user else None, password)

@@ -956,6 +956,26 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/users/{user_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        /**
+         * Update User
+         * @description Change a user's role or disable their login; audited (admin).
+         */
+        patch: operations["updateUser"];
+        trace?: never;
+    };
     "/health": {
         parameters: {
             query?: never;
@@ -2347,6 +2367,19 @@ export interface components {
             role: "robot" | "wizard" | "researcher" | "admin";
             /** Username */
             username: string;
+        };
+        /** UserUpdate */
+        UserUpdate: {
+            /**
+             * Disabled
+             * @description true: the user can no longer log in; omitted: unchanged
+             */
+            disabled?: boolean | null;
+            /**
+             * Role
+             * @description New role; omitted: unchanged
+             */
+            role?: ("wizard" | "researcher" | "admin") | null;
         };
         /** VariableInfo */
         VariableInfo: {
@@ -4028,6 +4061,41 @@ export interface operations {
         responses: {
             /** @description Successful Response */
             201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["UserInfo"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    updateUser: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                user_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["UserUpdate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
                 headers: {
                     [name: string]: unknown;
                 };
