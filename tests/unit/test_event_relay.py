@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import threading
 
 from ozmimic.events.bus import EventBus, LiveEvent
 from ozmimic.events.relay import MAX_PAYLOAD_BYTES, decode, encode, psycopg_conninfo
@@ -50,7 +51,12 @@ def test_replay_after_an_injected_event_resumes_by_position() -> None:
         await stream.aclose()
         return [first.id, later.id]
 
-    replayed, expected = asyncio.run(scenario())
+    # In a thread of its own: another test's event loop may be running in this one.
+    result: list[list[str]] = []
+    runner = threading.Thread(target=lambda: result.append(asyncio.run(scenario())))
+    runner.start()
+    runner.join(10)
+    replayed, expected = result[0]
     assert replayed == expected
 
 
