@@ -37,6 +37,10 @@ class RetryingTransport(httpx.HTTPTransport):
         while True:
             try:
                 response = super().handle_request(request)
+                # Read the body here: a server killed mid-answer fails the read, which
+                # must be retried like a failed connect (the client reads it later).
+                if response.status_code != 503:
+                    response.read()
             except httpx.TransportError:
                 with self.lock:
                     self.transport_errors += 1
