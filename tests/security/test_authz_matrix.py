@@ -231,10 +231,10 @@ ROUTES: dict[tuple[str, str], Entry] = {
     ("GET", "/api/v1/demo/visitors"): Entry(PEOPLE, 200, fixed("/api/v1/demo/visitors")),
     # Allowed callers reach the handler: an unknown demo id is their 404.
     ("GET", "/api/v1/demo/visitors/{demo_id}"): Entry(
-        PEOPLE, 404, fixed("/api/v1/demo/visitors/unknown")
+        PEOPLE, 404, fixed("/api/v1/demo/visitors/0000abcd")
     ),
     ("DELETE", "/api/v1/demo/visitors/{demo_id}"): Entry(
-        PEOPLE, 404, fixed("/api/v1/demo/visitors/unknown")
+        PEOPLE, 404, fixed("/api/v1/demo/visitors/0000abcd")
     ),
 }
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request, status
+from typing import Annotated
+
+from fastapi import APIRouter, Path, Request, status
 
 from ozmimic.auth.deps import People
 from ozmimic.db.session import SessionDep
@@ -12,6 +14,9 @@ from ozmimic.errors import NotFound
 from ozmimic.runtime import RuntimeDep
 
 router = APIRouter(prefix="/api/v1/demo", tags=["demo"])
+
+# Demo ids are secrets.token_hex(4); anything else is a malformed id, not an unknown one.
+DemoId = Annotated[str, Path(pattern="^[0-9a-f]{8}$", description="A demo visitor's id")]
 
 
 def _visitors(request: Request, runtime: RuntimeDep) -> DemoVisitors:
@@ -61,7 +66,7 @@ def list_demo_visitors(request: Request, _: People, runtime: RuntimeDep) -> list
 
 @router.get("/visitors/{demo_id}", operation_id="getDemoVisitor", response_model=DemoVisitorOut)
 def get_demo_visitor(
-    demo_id: str, request: Request, _: People, runtime: RuntimeDep
+    demo_id: DemoId, request: Request, _: People, runtime: RuntimeDep
 ) -> DemoVisitorOut:
     """One demo robot: its dialog, status and turns so far (wizard, researcher)."""
     return _found(_visitors(request, runtime).get(demo_id), demo_id).out()
@@ -69,7 +74,7 @@ def get_demo_visitor(
 
 @router.delete("/visitors/{demo_id}", operation_id="stopDemoVisitor", response_model=DemoVisitorOut)
 def stop_demo_visitor(
-    demo_id: str, request: Request, _: People, runtime: RuntimeDep
+    demo_id: DemoId, request: Request, _: People, runtime: RuntimeDep
 ) -> DemoVisitorOut:
     """Stop a demo robot; its dialog stays as it is (wizard, researcher)."""
     return _found(_visitors(request, runtime).stop(demo_id), demo_id).out()

@@ -2595,6 +2595,7 @@ export interface operations {
             query?: never;
             header?: never;
             path: {
+                /** @description A demo visitor's id */
                 demo_id: string;
             };
             cookie?: never;
@@ -2626,6 +2627,7 @@ export interface operations {
             query?: never;
             header?: never;
             path: {
+                /** @description A demo visitor's id */
                 demo_id: string;
             };
             cookie?: never;
