@@ -318,6 +318,17 @@ def _streamed(runtime: Runtime, ids: list[int], kind: str) -> Iterator[str]:
             yield from transfer.export_turns_csv(session, ids, runtime.domain)
 
 
+def _attachment(
+    runtime: Runtime, filters: DialogFilter, kind: str, media_type: str, filename: str
+) -> StreamingResponse:
+    """The filtered dialogs streamed as a download."""
+    return StreamingResponse(
+        _streamed(runtime, _export_ids(runtime, filters), kind),
+        media_type=media_type,
+        headers={"Content-Disposition": f'attachment; filename="{filename}"'},
+    )
+
+
 @router.get(
     "/export/dialogs.jsonl",
     operation_id="exportDialogsJsonl",
@@ -326,12 +337,7 @@ def _streamed(runtime: Runtime, ids: list[int], kind: str) -> Iterator[str]:
 )
 def export_dialogs_jsonl(_: People, runtime: RuntimeDep, filters: Filters) -> StreamingResponse:
     """Dialogs (filtered like the browser) with every turn, one JSON object per line."""
-    ids = _export_ids(runtime, filters)
-    return StreamingResponse(
-        _streamed(runtime, ids, "jsonl"),
-        media_type="application/x-ndjson",
-        headers={"Content-Disposition": 'attachment; filename="dialogs.jsonl"'},
-    )
+    return _attachment(runtime, filters, "jsonl", "application/x-ndjson", "dialogs.jsonl")
 
 
 @router.get(
@@ -342,12 +348,7 @@ def export_dialogs_jsonl(_: People, runtime: RuntimeDep, filters: Filters) -> St
 )
 def export_turns_csv(_: People, runtime: RuntimeDep, filters: Filters) -> StreamingResponse:
     """One row per turn, the belief b_t flattened into `b.<variable>=<state>` columns."""
-    ids = _export_ids(runtime, filters)
-    return StreamingResponse(
-        _streamed(runtime, ids, "csv"),
-        media_type="text/csv",
-        headers={"Content-Disposition": 'attachment; filename="turns.csv"'},
-    )
+    return _attachment(runtime, filters, "csv", "text/csv", "turns.csv")
 
 
 @router.get(
