@@ -8,6 +8,7 @@ from alembic import context
 from sqlalchemy import Connection
 
 import ozmimic.models  # noqa: F401  (registers every table on Base.metadata)
+from ozmimic.db.advisory import MIGRATE_LOCK, lock_until_commit
 from ozmimic.db.base import Base
 from ozmimic.db.engine import make_engine
 from ozmimic.settings import Settings
@@ -52,6 +53,8 @@ def run_migrations_online() -> None:
     with engine.connect() as connection:
         _configure(connection)
         with context.begin_transaction():
+            # Replicas starting together: the later ones wait here, then find head applied.
+            lock_until_commit(connection, MIGRATE_LOCK)
             context.run_migrations()
     engine.dispose()
 

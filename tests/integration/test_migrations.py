@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
-from sqlalchemy import inspect
+from sqlalchemy import inspect, text
+from tests.fixtures.database import BACKENDS, fresh_database
 
 import ozmimic.models  # noqa: F401
 from ozmimic.db import make_engine
@@ -30,3 +37,33 @@ def test_models_and_migrations_agree(database_url: str) -> None:
     finally:
         engine.dispose()
     assert differences == [], f"models differ from migrations: {differences}"
+
+
+@pytest.mark.parametrize("backend_name", BACKENDS)
+def test_replicas_starting_together_migrate_and_seed_once(
+    backend_name: str, tmp_path: Path
+) -> None:
+    """`docker compose up` starts api1, api2 and the worker at once on an empty database."""
+    with fresh_database(backend_name, tmp_path, migrate=False) as url:
+        env = {**os.environ, "OZMIMIC_DATABASE_URL": url, "OZMIMIC_ADMIN_PASSWORD": "seeded-once"}
+        script = (
+            "from ozmimic.cli import _session, _settings\n"
+            "from ozmimic.seed import ensure_admin\n"
+            "with _session(_settings()) as session:\n"
+            "    ensure_admin(session, _settings())\n"
+        )
+        replicas = [
+            subprocess.Popen([sys.executable, "-c", script], env=env, stderr=subprocess.PIPE)
+            for _ in range(3)
+        ]
+        failures = [p.stderr.read().decode() for p in replicas if p.wait(60) != 0 and p.stderr]
+        assert failures == []
+        engine = make_engine(url)
+        try:
+            with engine.connect() as connection:
+                admins = connection.execute(text("SELECT username FROM users")).scalars().all()
+                heads = connection.execute(text("SELECT version_num FROM alembic_version")).all()
+        finally:
+            engine.dispose()
+        assert admins == ["admin"]
+        assert len(heads) == 1

@@ -186,3 +186,31 @@ def test_a_window_that_is_all_held_out_trains_on_it_without_a_gate(runtime: Runt
     version = versions(runtime)[-1]
     assert version.data_window == [4] and version.metrics["n_held_out_dialogs"] == 0
     assert "no held-out teacher data" in version.gate["reason"]
+
+
+def test_replicas_starting_together_seed_exactly_one_handcrafted_version(
+    database_url: str,
+) -> None:
+    import threading
+
+    runtime = build_runtime(make_settings(database_url))
+    barrier = threading.Barrier(4)
+    seeded: list[bool] = []
+
+    def start_replica() -> None:
+        barrier.wait()
+        with runtime.sessionmaker.begin() as session:
+            seeded.append(ensure_handcrafted_model(session, runtime.domain))
+
+    threads = [threading.Thread(target=start_replica) for _ in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    try:
+        assert sorted(seeded) == [False, False, False, True]
+        stored = versions(runtime)
+        assert [v.source for v in stored] == ["handcrafted"]
+        assert active_id(runtime) == stored[0].id
+    finally:
+        runtime.engine.dispose()

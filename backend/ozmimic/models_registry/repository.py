@@ -5,6 +5,7 @@ from __future__ import annotations
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from ozmimic.db.advisory import SEED_LOCK, lock_until_commit
 from ozmimic.db.base import utcnow
 from ozmimic.models import ActiveModel, ModelVersion
 
@@ -12,6 +13,10 @@ from ozmimic.models import ActiveModel, ModelVersion
 class ModelVersionRepository:
     def __init__(self, session: Session) -> None:
         self.session = session
+
+    def lock_for_seeding(self) -> None:
+        """Serialise first-start seeding across processes until this transaction ends."""
+        lock_until_commit(self.session, SEED_LOCK)
 
     def active_id(self) -> int | None:
         return self.session.scalar(select(ActiveModel.model_version_id).where(ActiveModel.id == 1))

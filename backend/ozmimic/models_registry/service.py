@@ -28,6 +28,7 @@ def ensure_handcrafted_model(session: Session, domain: Domain) -> bool:
     from ozmimic.belief import DialogModel
 
     versions = ModelVersionRepository(session)
+    versions.lock_for_seeding()
     if versions.active_id() is not None:
         return False
     version = versions.add(
