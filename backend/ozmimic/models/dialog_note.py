@@ -14,9 +14,7 @@ class DialogNote(Base):
     __tablename__ = "dialog_notes"
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    dialog_id: Mapped[int] = mapped_column(
-        ForeignKey("dialogs.id", ondelete="CASCADE"), index=True
-    )
+    dialog_id: Mapped[int] = mapped_column(ForeignKey("dialogs.id", ondelete="CASCADE"), index=True)
     turn: Mapped[int | None] = mapped_column(Integer, nullable=True)
     body: Mapped[str] = mapped_column(Text)
     author: Mapped[str] = mapped_column(String(128))
