@@ -1,12 +1,18 @@
 """Throughput and latency of the robot turn loop against a real server (SQLite).
 
 A load generator in a separate process drives N simulated robots through full dialogs
-(wizard decision → next-action → observation, `end` at turn 8) against `ozmimic serve`,
-then drives a bare FastAPI endpoint doing one comparable SQLite insert (same engine
-settings) at the same concurrency. Prints turns/s and the observation call's p50/p99, the
-same for the bare endpoint, and last the throughput ratio (API requests/s ÷ bare requests/s).
+(wizard decision → next-action → observation, `end` at turn 8) against `ozmimic serve`:
 
-    .venv/bin/python bench/api.py [--robots 64] [--seconds 20]
+1. **paced**: each robot spends ``--speak-seconds`` executing its act before it reports the
+   observation, as a robot that speaks does: the observation call's p50/p99 at N robots;
+2. **saturated**: no pause at all, so the server is the bottleneck: turns/s and requests/s;
+
+then drives a bare FastAPI endpoint doing one comparable SQLite insert (same engine
+settings) saturated at the same concurrency. Saturated latency says little by itself: N
+requests always in flight make it N ÷ throughput (Little's law), for the bare endpoint too.
+Prints the figures and last the throughput ratio (API requests/s ÷ bare requests/s).
+
+    .venv/bin/python bench/api.py [--robots 64] [--seconds 20] [--speak-seconds 2]
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import random
 import statistics
 import subprocess
 import sys
@@ -38,6 +45,22 @@ def percentile(values: list[float], q: float) -> float:
 
 
 # ---- load generator (runs in its own process) -------------------------------------------
+async def _send(client: Any, stats: dict[str, Any], method: str, url: str, **kwargs: Any) -> Any:
+    """A robot that retries a dropped connection (every write carries an Idempotency-Key)."""
+    import httpx
+
+    for attempt in range(3):
+        try:
+            response = await client.request(method, url, **kwargs)
+            response.raise_for_status()
+            return response
+        except httpx.TransportError:
+            stats["retries"] = stats.get("retries", 0) + 1
+            if attempt == 2:
+                raise
+    raise AssertionError("unreachable")
+
+
 async def _robot_loop(
     client: Any,
     url: str,
@@ -46,35 +69,53 @@ async def _robot_loop(
     wizard_token: str,
     stop_at: float,
     stats: dict[str, Any],
+    speak_seconds: float = 0.0,
 ) -> None:
+    import secrets
+
     robot_headers = {"Authorization": f"Bearer {robot_token}"}
     wizard_headers = {"Authorization": f"Bearer {wizard_token}"}
+    if speak_seconds:  # robots do not all start speaking in the same instant
+        await asyncio.sleep(random.random() * speak_seconds)
     while time.perf_counter() < stop_at:
-        opened = await client.post(
-            f"{url}/api/v1/dialogs", json={"robot": robot}, headers=robot_headers
+        opened = await _send(
+            client,
+            stats,
+            "POST",
+            f"{url}/api/v1/dialogs",
+            json={"robot": robot},
+            headers={**robot_headers, "Idempotency-Key": secrets.token_hex(8)},
         )
-        opened.raise_for_status()
         dialog = opened.json()["id"]
         stats["requests"] += 1
         for turn in range(1, END_AT + 1):
             act = "end" if turn == END_AT else ACTS[(turn - 1) % len(ACTS)]
-            decided = await client.post(
+            await _send(
+                client,
+                stats,
+                "POST",
                 f"{url}/api/v1/dialogs/{dialog}/decisions",
                 json={"turn": turn, "action": act},
-                headers=wizard_headers,
+                headers={**wizard_headers, "Idempotency-Key": f"d{dialog}-{turn}"},
             )
-            decided.raise_for_status()
-            polled = await client.get(
-                f"{url}/api/v1/dialogs/{dialog}/next-action", headers=robot_headers
+            await _send(
+                client,
+                stats,
+                "GET",
+                f"{url}/api/v1/dialogs/{dialog}/next-action",
+                headers=robot_headers,
             )
-            polled.raise_for_status()
+            if speak_seconds:
+                await asyncio.sleep(speak_seconds)
             started = time.perf_counter()
-            observed = await client.post(
+            await _send(
+                client,
+                stats,
+                "POST",
                 f"{url}/api/v1/dialogs/{dialog}/observations",
                 json={"turn": turn, "user_act": "silence", "attention": True},
-                headers={**robot_headers, "Idempotency-Key": f"{dialog}-{turn}"},
+                headers={**robot_headers, "Idempotency-Key": f"o{dialog}-{turn}"},
             )
-            observed.raise_for_status()
             stats["observation_ms"].append((time.perf_counter() - started) * 1000)
             stats["requests"] += 3
             stats["turns"] += 1
@@ -85,8 +126,7 @@ async def _robot_loop(
 async def _bare_loop(client: Any, url: str, stop_at: float, stats: dict[str, Any]) -> None:
     while time.perf_counter() < stop_at:
         started = time.perf_counter()
-        response = await client.post(f"{url}/insert", json={"turn": 1, "user_act": "silence"})
-        response.raise_for_status()
+        await _send(client, stats, "POST", f"{url}/insert", json={"turn": 1, "user_act": "silence"})
         stats["observation_ms"].append((time.perf_counter() - started) * 1000)
         stats["requests"] += 1
         stats["turns"] += 1
@@ -110,6 +150,7 @@ async def _generate(config: dict[str, Any]) -> dict[str, Any]:
                     config["wizard_token"],
                     warm,
                     {"turns": 0, "requests": 0, "observation_ms": []},
+                    config["speak_seconds"],
                 )
                 for i in range(config["robots"])
             ]
@@ -123,6 +164,7 @@ async def _generate(config: dict[str, Any]) -> dict[str, Any]:
                     config["wizard_token"],
                     stop,
                     stats,
+                    config["speak_seconds"],
                 )
                 for i in range(config["robots"])
             ]
@@ -222,10 +264,12 @@ def wait_for(url: str, process: subprocess.Popen[bytes], timeout: float = 120.0)
 
 def summary(name: str, stats: dict[str, Any], unit: str) -> str:
     ms = stats["observation_ms"]
+    retried = f", {stats['retries']} retried" if stats.get("retries") else ""
     return (
         f"{name}: {stats['turns'] / stats['seconds']:.1f} {unit}/s, "
         f"{stats['requests'] / stats['seconds']:.1f} requests/s, "
-        f"p50 {statistics.median(ms):.1f} ms, p99 {percentile(ms, 0.99):.1f} ms"
+        f"p50 {statistics.median(ms):.1f} ms, p99 {percentile(ms, 0.99):.1f} ms "
+        f"(n={len(ms)}{retried})"
     )
 
 
@@ -234,6 +278,10 @@ def main() -> None:
     parser.add_argument("--robots", type=int, default=64)
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--warmup", type=float, default=3.0)
+    parser.add_argument(
+        "--speak-seconds", type=float, default=2.0, help="A paced robot's time per act."
+    )
+    parser.add_argument("--paced-seconds", type=float, default=30.0)
     args = parser.parse_args()
 
     from tests.fixtures.database import sqlite_database
@@ -253,20 +301,29 @@ def main() -> None:
             ]
         engine.dispose()
         log_dir = Path(tempfile.mkdtemp(prefix="ozmimic-bench-")) if KEEP else Path(tmp)
-        server = LiveServer(url, credentials, log_dir / "server.log")
+        # Retraining is measured by bench/retrain.py; here it would take the second core.
+        server = LiveServer(
+            url, credentials, log_dir / "server.log", extra_env={"OZMIMIC_SCHEDULER": "false"}
+        )
         server.start()
+        robots = {
+            "kind": "api",
+            "url": server.url,
+            "robots": args.robots,
+            "warmup": args.warmup,
+            "robot_tokens": robot_tokens,
+            "wizard_token": credentials.wizard_token,
+        }
         try:
-            api = run_generator(
+            paced = run_generator(
                 {
-                    "kind": "api",
-                    "url": server.url,
-                    "robots": args.robots,
-                    "seconds": args.seconds,
-                    "warmup": args.warmup,
-                    "robot_tokens": robot_tokens,
-                    "wizard_token": credentials.wizard_token,
+                    **robots,
+                    "seconds": args.paced_seconds,
+                    "speak_seconds": args.speak_seconds,
+                    "warmup": max(args.warmup, args.speak_seconds * 2),
                 }
             )
+            api = run_generator({**robots, "seconds": args.seconds, "speak_seconds": 0.0})
         finally:
             server.stop()
         port = free_port()
@@ -286,8 +343,13 @@ def main() -> None:
         finally:
             bare.terminate()
             bare.wait(10)
-    print(f"{args.robots} concurrent robots, {args.seconds:.0f} s each, SQLite, 2 processes")
-    print(summary("ozmimic turn loop (observation call)", api, "turns"))
+    print(f"{args.robots} concurrent robots, SQLite, load generator in its own process")
+    print(
+        summary(
+            f"paced ({args.speak_seconds:g} s per act), {args.paced_seconds:.0f} s", paced, "turns"
+        )
+    )
+    print(summary(f"saturated ozmimic turn loop, {args.seconds:.0f} s", api, "turns"))
     print(summary("bare FastAPI insert endpoint", baseline, "inserts"))
     turn_ratio = (api["turns"] / api["seconds"]) / (baseline["turns"] / baseline["seconds"])
     print(f"turns/s ÷ bare inserts/s: {turn_ratio:.2f} (a turn is 3 requests)")

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import AsyncIterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
+import anyio.to_thread
 from fastapi import FastAPI, Request
 from fastapi.responses import FileResponse, JSONResponse
 from pydantic import BaseModel
@@ -74,6 +76,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         loop = asyncio.get_running_loop()
         runtime.bus.bind(loop)
         runtime.waiters.bind(loop)
+        # Sync endpoints and sessions run in anyio's threadpool; SQLite writers queue there
+        # on the writer gate, and must not use up the threads that reads need.
+        anyio.to_thread.current_default_thread_limiter().total_tokens = settings.worker_threads
         with runtime.sessionmaker.begin() as session:
             ensure_handcrafted_model(session, runtime.domain)
         # Load the active model now: the first turns must not pay for it (while queued
@@ -82,8 +87,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             runtime.models.get(session)
         app.state.runtime = runtime
         app.state.settings = settings
-        app.state.sqlite_writer_lock = asyncio.Lock() if is_sqlite(runtime.engine) else None
         app.state.sessionmaker = runtime.sessionmaker
+        app.state.writer_executor = (
+            ThreadPoolExecutor(max_workers=1, thread_name_prefix="ozmimic-sqlite-writer")
+            if is_sqlite(runtime.engine)
+            else None
+        )
         app.state.login_limiter = runtime.login_limiter
         from ozmimic.background import BackgroundServices
 
@@ -94,6 +103,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             app.state.background.stop()
+            if app.state.writer_executor is not None:
+                app.state.writer_executor.shutdown(wait=True)
             runtime.engine.dispose()
 
     app = FastAPI(

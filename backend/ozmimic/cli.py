@@ -89,6 +89,7 @@ def serve(
     if not scheduler:
         settings = settings.model_copy(update={"scheduler": False})
     configure_logging(settings.log_level, settings.log_format)
+    sys.setswitchinterval(settings.gil_switch_interval_ms / 1000)
     if not _is_loopback(host) and not settings.admin_password:
         console.print(
             f"[red]refusing to bind to {host}:[/red] set OZMIMIC_ADMIN_PASSWORD before serving "

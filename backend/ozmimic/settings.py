@@ -41,6 +41,8 @@ class Settings(BaseSettings):
     # The workbench's JSONL/CSV imports (/api/v1/review/import/...) may be this large.
     import_max_bytes: int = Field(default=256 * 1024 * 1024, ge=1024)
     max_wait_seconds: float = Field(default=30.0, gt=0)
+    # Bearer tokens seen in the last this-many seconds skip the lookup (0: look up always).
+    auth_cache_seconds: float = Field(default=5.0, ge=0, le=300)
     login_max_failures: int = Field(default=5, ge=1)
     login_window_seconds: float = Field(default=60.0, gt=0)
     # Lifelong learning (Algorithm 1): H, E, the time trigger, the gate, β_i.
@@ -55,6 +57,11 @@ class Settings(BaseSettings):
     retrain_every_dialogs: int = Field(default=20, ge=0)  # E; 0: no dialog trigger
     retrain_interval_minutes: float = Field(default=0.0, ge=0)  # 0: no time trigger
     retrain_check_seconds: float = Field(default=2.0, gt=0)  # how often E is checked
+    # How long a thread may hold the GIL while others wait (Python's default: 5 ms). Every
+    # SQLite call gives up the GIL; at 5 ms, getting it back costs a turn more than its work.
+    gil_switch_interval_ms: float = Field(default=0.5, gt=0, le=100)
+    # Threads for sync endpoints (anyio's default is 40); SQLite writers wait in them.
+    worker_threads: int = Field(default=128, ge=8, le=1024)
     retrain_executor: Literal["process", "thread"] = "process"
     # Held-out teacher data: dialogs whose id is a multiple of this (1: none held out).
     retrain_holdout_every: int = Field(default=5, ge=1)

@@ -9,8 +9,10 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Annotated
 
 from fastapi import Depends, Request
+from starlette.concurrency import run_in_threadpool
 
 from ozmimic.auth import security, service
+from ozmimic.auth.bearer_cache import BEARER_CACHE
 from ozmimic.auth.principal import Principal
 from ozmimic.auth.roles import Role
 from ozmimic.errors import Forbidden, NotAuthenticated
@@ -31,11 +33,11 @@ def _settings(request: Request) -> Settings:
     return settings
 
 
-def get_principal(request: Request) -> Principal:
-    """Authenticate in a short read transaction of its own.
+async def get_principal(request: Request) -> Principal:
+    """Authenticate in a short read transaction of its own (in the threadpool).
 
     Not the request's session: a long-poll must not hold a transaction (on SQLite, the
-    write lock) while it waits.
+    write lock) while it waits. A bearer token seen moments ago needs no lookup at all.
     """
     runtime: Runtime = request.app.state.runtime
     authorization = request.headers.get("authorization")
@@ -43,20 +45,41 @@ def get_principal(request: Request) -> Principal:
         scheme, _, token = authorization.partition(" ")
         if scheme.lower() != "bearer" or not token.strip():
             raise NotAuthenticated("Authorization header must be 'Bearer <token>'")
-        with runtime.read_sessionmaker() as session:
-            principal, stale = service.principal_from_bearer(session, token.strip())
-        if stale:
-            _touch_later(runtime, principal.id)
+        principal = await _bearer_principal(runtime, token.strip())
     else:
         cookie_value = request.cookies.get(SESSION_COOKIE)
         if not cookie_value:
             raise NotAuthenticated("log in or send 'Authorization: Bearer <token>'")
-        with runtime.read_sessionmaker() as session:
-            principal, digest = service.principal_from_cookie(session, cookie_value)
+        principal, digest = await run_in_threadpool(_cookie_principal, runtime, cookie_value)
         if request.method not in SAFE_METHODS:
             _check_csrf(request, digest)
     request.state.principal = principal
     return principal
+
+
+async def _bearer_principal(runtime: Runtime, token: str) -> Principal:
+    ttl = runtime.settings.auth_cache_seconds
+    digest = security.token_digest(token)
+    cached = BEARER_CACHE.get(digest, ttl) if ttl > 0 else None
+    if cached is not None:
+        return cached
+    generation = BEARER_CACHE.generation
+    principal, stale = await run_in_threadpool(_lookup_bearer, runtime, token)
+    if ttl > 0:
+        BEARER_CACHE.put(digest, principal, generation)
+    if stale:
+        _touch_later(runtime, principal.id)
+    return principal
+
+
+def _lookup_bearer(runtime: Runtime, token: str) -> tuple[Principal, bool]:
+    with runtime.read_sessionmaker() as session:
+        return service.principal_from_bearer(session, token)
+
+
+def _cookie_principal(runtime: Runtime, cookie_value: str) -> tuple[Principal, str]:
+    with runtime.read_sessionmaker() as session:
+        return service.principal_from_cookie(session, cookie_value)
 
 
 # "Last used" is bookkeeping: written by one background thread, at most once a minute per

@@ -24,11 +24,11 @@ from ozmimic.auth.schemas import (
     UserInfo,
     UserUpdate,
 )
-from ozmimic.db.session import SessionDep
+from ozmimic.db.session import SessionDep, UnitOfWorkRoute
 from ozmimic.errors import NotAuthenticated, TooManyRequests
 from ozmimic.settings import Settings
 
-router = APIRouter(prefix="/api/v1", tags=["auth"])
+router = APIRouter(prefix="/api/v1", tags=["auth"], route_class=UnitOfWorkRoute)
 
 
 def _me(principal: CurrentPrincipal) -> MeResponse:

@@ -9,6 +9,7 @@ from datetime import UTC, datetime, timedelta
 from sqlalchemy.orm import Session
 
 from ozmimic.auth import security
+from ozmimic.auth.bearer_cache import BEARER_CACHE
 from ozmimic.auth.principal import Principal
 from ozmimic.auth.repository import (
     AuditRepository,
@@ -18,6 +19,7 @@ from ozmimic.auth.repository import (
 )
 from ozmimic.auth.roles import PERSON_ROLES, ROLES
 from ozmimic.db.base import utcnow
+from ozmimic.db.session import on_commit
 from ozmimic.errors import Conflict, InvalidInput, NotAuthenticated, NotFound
 from ozmimic.models import ApiToken, User, WebSession
 
@@ -198,6 +200,7 @@ def revoke_token(session: Session, token_id: int, actor: str) -> ApiToken:
         record.revoked_at = utcnow()
         AuditRepository(session).record(actor, "token.revoke", f"token:{token_id}")
         session.flush()
+        on_commit(session, BEARER_CACHE.clear)
     return record
 
 

@@ -1,12 +1,15 @@
-"""Engine construction: SQLite gets WAL, a busy timeout and foreign keys; PostgreSQL a pool."""
+"""Engine construction: SQLite gets WAL, a busy timeout, foreign keys and a writer gate;
+PostgreSQL a pool."""
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 from typing import Any
 
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
+from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
@@ -42,7 +45,41 @@ def is_sqlite(engine: Engine) -> bool:
     return engine.dialect.name == "sqlite"
 
 
+class SqliteWriterGate:
+    """One write transaction at a time in this process, handed over without polling.
+
+    SQLite admits one writer; a second ``BEGIN IMMEDIATE`` waits in SQLite's busy handler,
+    which sleep-polls, so under load the lock sits idle between holders. Threads queued on
+    this lock are woken the moment the holder commits. The gate is held from ``BEGIN
+    IMMEDIATE`` to the end of the DBAPI commit or rollback, in whatever thread ends it.
+    Other processes on the same file still meet SQLite's own lock and busy timeout.
+    """
+
+    def __init__(self, timeout_seconds: float) -> None:
+        self.timeout_seconds = timeout_seconds
+        self._lock = threading.Lock()
+        self._holder: Any = None
+
+    def acquire(self, dbapi_connection: Any) -> None:
+        if not self._lock.acquire(timeout=self.timeout_seconds):
+            raise OperationalError(
+                "BEGIN IMMEDIATE", None, Exception("database is locked (writer gate timeout)")
+            )
+        self._holder = dbapi_connection
+
+    def release(self, connection: Any) -> None:
+        # The dialect is handed the pool's proxy, pool events the DBAPI connection itself.
+        dbapi_connection = getattr(connection, "dbapi_connection", connection)
+        if self._holder is not None and self._holder is dbapi_connection:
+            self._holder = None
+            self._lock.release()
+
+
 def _configure_sqlite(engine: Engine) -> None:
+    gate = SqliteWriterGate(SQLITE_BUSY_TIMEOUT_MS / 1000)
+    engine_info: Any = engine
+    engine_info.ozmimic_writer_gate = gate
+
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:
         # pysqlite's own transaction handling defers BEGIN; we issue BEGIN ourselves.
@@ -58,8 +95,44 @@ def _configure_sqlite(engine: Engine) -> None:
     def _on_begin(connection: Any) -> None:
         # Writers take the lock up front (no deadlock-prone read-to-write upgrade); readers
         # (long-poll checks, listings) use a plain BEGIN and never wait for writers (WAL).
-        readonly = connection.get_execution_options().get(READONLY_OPTION)
-        connection.exec_driver_sql("BEGIN" if readonly else "BEGIN IMMEDIATE")
+        if connection.get_execution_options().get(READONLY_OPTION):
+            connection.exec_driver_sql("BEGIN")
+            return
+        dbapi_connection = connection.connection.dbapi_connection
+        gate.acquire(dbapi_connection)
+        try:
+            connection.exec_driver_sql("BEGIN IMMEDIATE")
+        except BaseException:
+            gate.release(dbapi_connection)
+            raise
+
+    # The gate opens after the DBAPI commit/rollback itself (the commit/rollback events
+    # fire before it), and whenever a connection is checked in or thrown away, so an
+    # error path can never leave it shut.
+    dialect: Any = engine.dialect
+    do_commit, do_rollback = dialect.do_commit, dialect.do_rollback
+
+    def commit_then_open(dbapi_connection: Any) -> None:
+        try:
+            do_commit(dbapi_connection)
+        finally:
+            gate.release(dbapi_connection)
+
+    def rollback_then_open(dbapi_connection: Any) -> None:
+        try:
+            do_rollback(dbapi_connection)
+        finally:
+            gate.release(dbapi_connection)
+
+    dialect.do_commit, dialect.do_rollback = commit_then_open, rollback_then_open
+
+    @event.listens_for(engine, "checkin")
+    def _on_checkin(dbapi_connection: Any, _record: Any) -> None:
+        gate.release(dbapi_connection)
+
+    @event.listens_for(engine, "invalidate")
+    def _on_invalidate(dbapi_connection: Any, _record: Any, _exception: Any) -> None:
+        gate.release(dbapi_connection)
 
 
 def make_sessionmaker(engine: Engine, readonly: bool = False) -> sessionmaker[Session]:

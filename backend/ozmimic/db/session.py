@@ -3,16 +3,22 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
+import functools
 from collections.abc import AsyncIterator, Callable
-from typing import Annotated
+from concurrent.futures import ThreadPoolExecutor
+from typing import Annotated, Any
 
+import anyio
 from fastapi import Depends, Request
+from fastapi.routing import APIRoute
 from sqlalchemy import event
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
 _ON_COMMIT = "ozmimic_on_commit"
+_REQUEST_UNIT = "ozmimic_request_unit_of_work"
+_WRITER = "ozmimic_writer_executor"
+_QUEUED = "ozmimic_queued_writer"
 
 
 def on_commit(session: Session, callback: Callable[[], object]) -> None:
@@ -55,20 +61,91 @@ def _rollback(session: Session) -> None:
 async def get_session(request: Request) -> AsyncIterator[Session]:
     """The request's session, committed before the response is sent.
 
-    On SQLite, requests with a session take turns on an asyncio lock first: SQLite has one
-    writer at a time, and queuing on the event loop wakes the next request at once, where
-    SQLite's busy handler sleep-polls and threads parked on a lock can starve the threadpool.
+    Sync endpoints on a ``UnitOfWorkRoute`` commit in their own worker thread; whatever is
+    still open here (async endpoints, other routes) is committed in the threadpool.
     """
     session: Session = request.app.state.sessionmaker()
-    writer_lock: asyncio.Lock | None = getattr(request.app.state, "sqlite_writer_lock", None)
-    async with writer_lock if writer_lock is not None else contextlib.nullcontext():
-        try:
-            yield session
-        except BaseException:
-            # Shielded: a client that disconnects must not leave a transaction open.
-            await asyncio.shield(run_in_threadpool(_rollback, session))
-            raise
+    session.info[_REQUEST_UNIT] = True
+    session.info[_WRITER] = getattr(request.app.state, "writer_executor", None)
+    try:
+        yield session
+    except BaseException:
+        # Shielded: a client that disconnects must not leave a transaction open.
+        await asyncio.shield(run_in_threadpool(_rollback, session))
+        raise
+    if session.in_transaction():
         await asyncio.shield(run_in_threadpool(_commit, session))
+    else:
+        session.close()  # committed already: no connection left to return
+
+
+def _commit_request_sessions(kwargs: dict[str, Any]) -> None:
+    for value in kwargs.values():
+        if isinstance(value, Session) and value.info.get(_REQUEST_UNIT) and value.in_transaction():
+            value.commit()
+
+
+class UnitOfWorkRoute(APIRoute):
+    """Sync endpoints commit the request's session in the thread that did the work.
+
+    The write transaction (on SQLite, the writer gate) then ends without another trip
+    through the event loop and the threadpool; under load that trip, taken while holding
+    the write lock, was most of each turn's latency. A failure still rolls back in
+    ``get_session``, and the commit still happens before the response is sent.
+    """
+
+    def __init__(self, path: str, endpoint: Callable[..., Any], **kwargs: Any) -> None:
+        if not asyncio.iscoroutinefunction(endpoint):
+            queued = getattr(endpoint, _QUEUED, False)
+            endpoint = _queued(endpoint) if queued else _committing(endpoint)
+        super().__init__(path, endpoint, **kwargs)
+
+
+def queued_writer(endpoint: Callable[..., Any]) -> Callable[..., Any]:
+    """Mark a short, hot write endpoint (the turn loop) for the SQLite writer queue.
+
+    On SQLite such requests run one after another on a single writer thread: the next one
+    starts the moment the last one committed, with no trip through the event loop in
+    between and no crowd of threads parked on the write lock, all contending for the GIL
+    and each stretching the holder's turn. On PostgreSQL they run in the threadpool.
+    Never for long work (retraining, imports): everything behind it would wait.
+    """
+    setattr(endpoint, _QUEUED, True)
+    return endpoint
+
+
+def _queued(endpoint: Callable[..., Any]) -> Callable[..., Any]:
+    committing = _committing(endpoint)
+
+    @functools.wraps(endpoint)
+    async def run_queued(*args: Any, **kwargs: Any) -> Any:
+        writer: ThreadPoolExecutor | None = next(
+            (
+                value.info.get(_WRITER)
+                for value in kwargs.values()
+                if isinstance(value, Session) and value.info.get(_REQUEST_UNIT)
+            ),
+            None,
+        )
+        call = functools.partial(committing, *args, **kwargs)
+        if writer is None:
+            return await run_in_threadpool(call)
+        # Shielded like anyio's threadpool: a client that goes away must not get the
+        # session rolled back under the writer thread's feet.
+        with anyio.CancelScope(shield=True):
+            return await asyncio.wrap_future(writer.submit(call))
+
+    return run_queued
+
+
+def _committing(endpoint: Callable[..., Any]) -> Callable[..., Any]:
+    @functools.wraps(endpoint)
+    def run_and_commit(*args: Any, **kwargs: Any) -> Any:
+        result = endpoint(*args, **kwargs)
+        _commit_request_sessions(kwargs)
+        return result
+
+    return run_and_commit
 
 
 def _close(session: Session) -> None:

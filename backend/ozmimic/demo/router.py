@@ -7,13 +7,13 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Request, status
 
 from ozmimic.auth.deps import People
-from ozmimic.db.session import SessionDep
+from ozmimic.db.session import SessionDep, UnitOfWorkRoute
 from ozmimic.demo.schemas import DemoVisitorCreate, DemoVisitorOut
 from ozmimic.demo.service import DemoRobot, DemoVisitors
 from ozmimic.errors import NotFound
 from ozmimic.runtime import RuntimeDep
 
-router = APIRouter(prefix="/api/v1/demo", tags=["demo"])
+router = APIRouter(prefix="/api/v1/demo", tags=["demo"], route_class=UnitOfWorkRoute)
 
 # Demo ids are secrets.token_hex(4); anything else is a malformed id, not an unknown one.
 DemoId = Annotated[str, Path(pattern="^[0-9a-f]{8}$", description="A demo visitor's id")]

@@ -11,7 +11,7 @@ from starlette.concurrency import run_in_threadpool
 
 from ozmimic.auth.deps import RequireRole
 from ozmimic.auth.principal import Principal
-from ozmimic.db.session import ReadSessionDep, SessionDep
+from ozmimic.db.session import ReadSessionDep, SessionDep, UnitOfWorkRoute, queued_writer
 from ozmimic.dialogs.idempotency import IdempotentRequest, check_key
 from ozmimic.dialogs.schemas import (
     DecisionIn,
@@ -30,7 +30,7 @@ from ozmimic.dialogs.schemas import (
 from ozmimic.dialogs.service import DialogService
 from ozmimic.runtime import Runtime, RuntimeDep
 
-router = APIRouter(prefix="/api/v1/dialogs", tags=["dialogs"])
+router = APIRouter(prefix="/api/v1/dialogs", tags=["dialogs"], route_class=UnitOfWorkRoute)
 
 # Another replica's decision does not reach this process's waiters: look again this often.
 CROSS_PROCESS_RECHECK_SECONDS = 1.0
@@ -58,6 +58,7 @@ def _idempotent(
 
 
 @router.post("", operation_id="createDialog", response_model=DialogOut, status_code=201)
+@queued_writer
 def create_dialog(
     body: DialogCreate,
     request: Request,
@@ -141,6 +142,7 @@ async def get_next_action(
 @router.post(
     "/{dialog_id}/observations", operation_id="postObservation", response_model=ObservationResult
 )
+@queued_writer
 def post_observation(
     dialog_id: DialogId,
     body: ObservationIn,
@@ -156,6 +158,7 @@ def post_observation(
 
 
 @router.post("/{dialog_id}/decisions", operation_id="postDecision", response_model=DecisionResult)
+@queued_writer
 def post_decision(
     dialog_id: DialogId,
     body: DecisionIn,
@@ -197,6 +200,7 @@ def update_dialog(
 
 
 @router.post("/{dialog_id}/end", operation_id="endDialog", response_model=DialogOut)
+@queued_writer
 def end_dialog(
     dialog_id: DialogId,
     principal: RobotOrWizard,

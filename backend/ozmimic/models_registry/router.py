@@ -8,7 +8,7 @@ from fastapi import APIRouter, Path, Request
 from starlette.concurrency import run_in_threadpool
 
 from ozmimic.auth.deps import Admins, People
-from ozmimic.db.session import ReadSessionDep, SessionDep
+from ozmimic.db.session import ReadSessionDep, SessionDep, UnitOfWorkRoute
 from ozmimic.models_registry import service
 from ozmimic.models_registry.schemas import (
     ActiveModelInfo,
@@ -19,7 +19,7 @@ from ozmimic.models_registry.schemas import (
 )
 from ozmimic.runtime import RuntimeDep
 
-router = APIRouter(prefix="/api/v1/models", tags=["models"])
+router = APIRouter(prefix="/api/v1/models", tags=["models"], route_class=UnitOfWorkRoute)
 VersionId = Annotated[int, Path(ge=1, le=2**31 - 1)]
 
 

@@ -12,7 +12,7 @@ from fastapi.responses import PlainTextResponse, StreamingResponse
 
 from ozmimic.auth.deps import People, RequireRole
 from ozmimic.auth.principal import Principal
-from ozmimic.db.session import ReadSessionDep, SessionDep
+from ozmimic.db.session import ReadSessionDep, SessionDep, UnitOfWorkRoute
 from ozmimic.errors import InvalidInput
 from ozmimic.review import transfer
 from ozmimic.review.evaluation import Evaluator
@@ -41,7 +41,7 @@ from ozmimic.review.schemas import (
 from ozmimic.review.service import ReviewService, model_for
 from ozmimic.runtime import Runtime, RuntimeDep
 
-router = APIRouter(prefix="/api/v1/review", tags=["review"])
+router = APIRouter(prefix="/api/v1/review", tags=["review"], route_class=UnitOfWorkRoute)
 Importer = Annotated[Principal, Depends(RequireRole("researcher"))]
 DialogId = Annotated[int, Path(ge=1, le=2**31 - 1)]
 TurnNumber = Annotated[int, Path(ge=1, le=100_000)]
