@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import gc
 from collections.abc import AsyncIterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
@@ -52,7 +53,7 @@ def static_root(settings: Settings) -> Path:
 
 
 def build_runtime(settings: Settings) -> Runtime:
-    engine = make_engine(settings.database_url)
+    engine = make_engine(settings.database_url, background_checkpoints=True)
     domain = load_domain(settings.domain)
     return Runtime(
         settings=settings,
@@ -99,6 +100,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # Event relay (PostgreSQL), active-model watcher, retrain scheduler: all in threads
         # or a child process, never on this event loop.
         app.state.background = BackgroundServices(runtime, scheduler=settings.scheduler).start()
+        # Everything loaded so far (numpy, scikit-learn, pgmpy, the model) lives as long as
+        # the process: keep it out of the collector's full passes, which would pause turns.
+        gc.freeze()
         try:
             yield
         finally:

@@ -2,6 +2,7 @@
 
 - PostgreSQL only: the LISTEN/NOTIFY relay, so SSE clients of every replica get all events;
 - the active-model watcher (switch to a new version within a second, announce it);
+- SQLite only: WAL checkpoints, off the requests' commits;
 - unless disabled (`serve --no-scheduler`): the retrain scheduler.
 """
 
@@ -10,6 +11,8 @@ from __future__ import annotations
 import logging
 import threading
 
+from ozmimic.db.checkpoint import WalCheckpointer
+from ozmimic.db.engine import is_sqlite
 from ozmimic.events.bus import LiveEvent
 from ozmimic.events.relay import PostgresEventRelay
 from ozmimic.models_registry.watcher import ActiveModelWatcher
@@ -34,6 +37,7 @@ class BackgroundServices:
         self.relay: PostgresEventRelay | None = None
         self.watcher: ActiveModelWatcher | None = None
         self.scheduler: RetrainScheduler | None = None
+        self.checkpointer: WalCheckpointer | None = None
         # Also serves API/CLI-requested retrains; its retrain process starts on first use.
         self.executor = build_executor(runtime)
         self._want_scheduler = scheduler
@@ -41,6 +45,8 @@ class BackgroundServices:
 
     def start(self) -> BackgroundServices:
         runtime, settings = self.runtime, self.runtime.settings
+        if is_sqlite(runtime.engine):
+            self.checkpointer = WalCheckpointer(runtime.engine).start()
         if self._want_relay and runtime.engine.dialect.name == "postgresql":
             self.relay = PostgresEventRelay(
                 settings.database_url, runtime.bus, on_remote=self._wake_waiters
@@ -71,6 +77,8 @@ class BackgroundServices:
             self.watcher.stop()
         if self.relay is not None:
             self.relay.stop()
+        if self.checkpointer is not None:
+            self.checkpointer.stop()
 
 
 def run_worker(runtime: Runtime, stop: threading.Event) -> None:

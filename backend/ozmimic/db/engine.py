@@ -22,7 +22,9 @@ def _prepare_sqlite_file(url: str) -> None:
         Path(database).parent.mkdir(parents=True, exist_ok=True)
 
 
-def make_engine(url: str, **kwargs: Any) -> Engine:
+def make_engine(url: str, *, background_checkpoints: bool = False, **kwargs: Any) -> Engine:
+    """``background_checkpoints``: SQLite commits never checkpoint the WAL; the caller runs a
+    ``WalCheckpointer`` (the serving process does)."""
     if url.startswith("sqlite"):
         _prepare_sqlite_file(url)
         # SQLite connections are cheap; enough of them that requests never queue for one.
@@ -33,7 +35,7 @@ def make_engine(url: str, **kwargs: Any) -> Engine:
             connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000},
             **kwargs,
         )
-        _configure_sqlite(engine)
+        _configure_sqlite(engine, background_checkpoints)
         return engine
     kwargs.setdefault("pool_size", 10)
     kwargs.setdefault("max_overflow", 30)
@@ -75,7 +77,7 @@ class SqliteWriterGate:
             self._lock.release()
 
 
-def _configure_sqlite(engine: Engine) -> None:
+def _configure_sqlite(engine: Engine, background_checkpoints: bool) -> None:
     gate = SqliteWriterGate(SQLITE_BUSY_TIMEOUT_MS / 1000)
     engine_info: Any = engine
     engine_info.ozmimic_writer_gate = gate
@@ -89,6 +91,8 @@ def _configure_sqlite(engine: Engine) -> None:
         cursor.execute(f"PRAGMA busy_timeout={SQLITE_BUSY_TIMEOUT_MS}")
         cursor.execute("PRAGMA foreign_keys=ON")
         cursor.execute("PRAGMA synchronous=NORMAL")
+        if background_checkpoints:
+            cursor.execute("PRAGMA wal_autocheckpoint=0")
         cursor.close()
 
     @event.listens_for(engine, "begin")

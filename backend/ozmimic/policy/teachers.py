@@ -157,6 +157,20 @@ class Teacher:
         """Offer questions, then end: ``end`` right after ``offer_questions``."""
         return "end" if prev == "offer_questions" else "offer_questions"
 
+    def offer_more_or_wrap_up(self, b: BeliefView, prev: str | None) -> str:
+        """Unsure interest (BORED <= interest < INTERESTED): offer more, else wrap up.
+
+        More is offered at most once in a row, and never in reply to ``offer_questions``:
+        offering questions *is* the wrap-up, so when the user then asks nothing (no
+        question heard, interest not sure) the teacher ends. Without the second guard a
+        visitor who keeps saying no at middling interest is offered more, then
+        questions, then more again, … until the turn limit: the one-act guard against
+        repeating ``offer_more`` is reset by every ``offer_questions`` in between.
+        """
+        if b.interest >= self.BORED and prev not in ("offer_more", "offer_questions"):
+            return "offer_more"
+        return self.wrap_up(b, prev)
+
 
 class PoliteTeacher(Teacher):
     """Present, offer more when unsure about interest, answer every question.
@@ -167,9 +181,15 @@ class PoliteTeacher(Teacher):
        offTopic < 0.8; or P(u_more = nothingSaid) < 0.5 and each of more, noMore < 0.8.
     3. P(onTopic) >= 0.5: ``respond_on-topic``; P(offTopic) >= 0.5: ``respond_off-topic``.
     4. interest >= 0.7: ``resume_present`` after an answer, else ``present``.
-    5. 0.35 <= interest < 0.7 and the previous act was not ``offer_more``: ``offer_more``.
+    5. 0.35 <= interest < 0.7 and the previous act was neither ``offer_more`` nor
+       ``offer_questions``: ``offer_more``.
     6. Wrap up: ``end`` if the previous act was ``offer_questions``, else
        ``offer_questions`` (a question asked in reply is answered by rule 3 first).
+
+    So a wrap-up, once begun, ends the exhibit: after ``offer_questions`` the teacher
+    answers a question (3), presents again if the reply made interest sure (4), and
+    otherwise ends (6) — it does not go back to offering more (see
+    `Teacher.offer_more_or_wrap_up`).
     """
 
     name = "polite"
@@ -184,9 +204,7 @@ class PoliteTeacher(Teacher):
             return answer
         if b.interest >= self.INTERESTED:
             return self.present_or_resume(prev)
-        if b.interest >= self.BORED and prev != "offer_more":
-            return "offer_more"
-        return self.wrap_up(b, prev)
+        return self.offer_more_or_wrap_up(b, prev)
 
 
 class StrictTeacher(Teacher):
@@ -200,7 +218,8 @@ class StrictTeacher(Teacher):
     3. P(onTopic) >= 0.5: ``respond_on-topic`` if permitted, else ``refuse_answer``.
     4. A question is unclear (as polite's rule 2) and not permitted: ``refuse_answer``.
     5. Speech unclear and the previous act was not ``ask_repeat``: ``ask_repeat``.
-    6.–8. As polite's rules 4–6 (present / offer_more / wrap up).
+    6.–8. As polite's rules 4–6 (present / offer_more, never right after
+       ``offer_questions`` / wrap up).
     """
 
     name = "strict"
@@ -219,9 +238,7 @@ class StrictTeacher(Teacher):
             return "ask_repeat"
         if b.interest >= self.INTERESTED:
             return self.present_or_resume(prev)
-        if b.interest >= self.BORED and prev != "offer_more":
-            return "offer_more"
-        return self.wrap_up(b, prev)
+        return self.offer_more_or_wrap_up(b, prev)
 
 
 class GuessingTeacher(Teacher):
