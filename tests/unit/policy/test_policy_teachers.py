@@ -55,6 +55,11 @@ def test_every_teacher_starts_by_presenting(name: str) -> None:
         (belief(0.5), "offer_more", "offer_questions"),
         (belief(0.2), "present", "offer_questions"),
         (belief(0.2), "offer_questions", "end"),
+        # the wrap-up ends: no offer of more in reply to "any questions?" answered no
+        (belief(0.5), "offer_questions", "end"),
+        (belief(0.5, quest=(0.05, 0.95, 0.0, 0.0)), "offer_questions", "end"),
+        (belief(0.9), "offer_questions", "present"),
+        (belief(0.5), "ask_repeat", "offer_more"),
         (belief(0.2, quest=ON_TOPIC), "present", "respond_on-topic"),
         (belief(0.2, quest=OFF_TOPIC), "offer_questions", "respond_off-topic"),
         (belief(0.9, quest=UNCLEAR_QUESTION), "offer_questions", "ask_repeat"),
@@ -78,6 +83,7 @@ def test_polite_rules(b: Belief, previous: str, expected: str) -> None:
         (belief(0.9, quest=UNCLEAR_QUESTION), "present", "refuse_answer"),
         (belief(0.9, quest=UNCLEAR_QUESTION), "offer_questions", "ask_repeat"),
         (belief(0.5), "present", "offer_more"),
+        (belief(0.5), "offer_questions", "end"),
         (belief(0.9), "refuse_answer", "resume_present"),
     ],
 )
@@ -104,6 +110,22 @@ def test_guessing_never_offers_more() -> None:
     for interest in [i / 20 for i in range(21)]:
         for previous in ("present", "offer_more", "respond_on-topic", "ask_repeat"):
             assert teacher.decide(belief(interest), previous) != "offer_more"
+
+
+@pytest.mark.parametrize("name", ["polite", "strict"])
+@pytest.mark.parametrize("interest", [0.36, 0.5, 0.69])
+def test_a_visitor_who_keeps_saying_no_is_not_offered_more_and_questions_in_turn(
+    name: str, interest: float
+) -> None:
+    # Middling interest that the "no"s do not move: offer more once, offer questions
+    # once, end (the reported loop was offer_more, offer_questions, offer_more, …).
+    teacher = get_teacher(name)
+    no_question = belief(interest, quest=(0.05, 0.95, 0.0, 0.0))
+    acts: list[str] = [teacher.decide(belief(interest), "present")]
+    while acts[-1] != "end" and len(acts) < 10:
+        heard = no_question if acts[-1] == "offer_questions" else belief(interest)
+        acts.append(teacher.decide(heard, acts[-1]))
+    assert acts == ["offer_more", "offer_questions", "end"]
 
 
 def test_teachers_only_see_the_summary_of_the_previous_act() -> None:
