@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from ozmimic.learning.retrain import classification_metrics
 from ozmimic.policy import ImitationPolicy
 from ozmimic.policy.estimators import FITTERS
-from ozmimic.policy.imitation import out_of_fold, stratified_folds
+from ozmimic.policy.imitation import grouped_stratified_folds, out_of_fold, stratified_folds
 
 
 def cross_validated_metrics(
@@ -21,13 +21,17 @@ def cross_validated_metrics(
     folds: int = 10,
     random_state: int = 0,
     extra: tuple[NDArray[np.float64], NDArray[np.str_]] | None = None,
+    groups: Sequence[int] | NDArray[np.int64] | None = None,
 ) -> dict[str, Any] | None:
     """Per-act precision/recall of `policy`'s estimator by stratified k-fold CV.
 
     The estimator family the policy chose (and its derived features) is refitted on
     each training fold and scored on the held-out fold, so no prediction comes from a
-    model that saw the point. `extra` rows (X, y) join every training fold and are
-    never scored. None when the data is too small to split.
+    model that saw the point. With `groups` (one per row of `X`, e.g. the dialog each
+    turn came from) a group is never split between training and test folds, so every
+    turn is scored by a model that saw no turn of its dialog (stratified by act as far
+    as whole groups allow). `extra` rows (X, y) join every training fold and are never
+    scored. None when the data is too small to split.
     """
     labels = np.asarray([str(v) for v in y])
     n = labels.size
@@ -42,10 +46,11 @@ def cross_validated_metrics(
     if classes.size == 1 or policy.estimator_ not in FITTERS:
         return None
     always = np.arange(n, all_labels.size, dtype=np.int64)
-    splits = [
-        (np.concatenate([tr, always]), te)
-        for tr, te in stratified_folds(y_idx[:n], folds, random_state)
-    ]
+    if groups is None:
+        base = stratified_folds(y_idx[:n], folds, random_state)
+    else:
+        base = grouped_stratified_folds(y_idx[:n], np.asarray(groups), folds, random_state)
+    splits = [(np.concatenate([tr, always]), te) for tr, te in base]
     if not splits:
         return None
     if policy.derived is not None:

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
-from sklearn.model_selection import StratifiedKFold
+from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
 
 from ozmimic.policy.compiled import (
     Array,
@@ -44,6 +44,31 @@ def stratified_folds(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # "least populated class" warning
         return [(tr.astype(np.int64), te.astype(np.int64)) for tr, te in splitter.split(y, y)]
+
+
+def grouped_stratified_folds(
+    y: IntArray, groups: ArrayLike, max_folds: int, random_state: int
+) -> list[tuple[IntArray, IntArray]]:
+    """Folds that keep each group (e.g. all turns of one dialog) together, with the acts'
+    proportions as even across folds as whole groups allow; [] if < 2 folds are possible.
+
+    Turns of one dialog share the user, the recogniser's noise and the belief trajectory,
+    so scoring a turn with a model trained on its neighbours overstates how well the
+    policy does on a *new* dialog. Up to `max_folds` folds, at most one per group.
+    """
+    group_ids = np.unique(np.asarray(groups), return_inverse=True)[1].astype(np.int64)
+    if group_ids.size != y.size:
+        raise ValueError("need one group per sample")
+    n_folds = min(max_folds, int(group_ids.max()) + 1 if group_ids.size else 0)
+    if n_folds < 2:
+        return []
+    splitter = StratifiedGroupKFold(n_splits=n_folds, shuffle=True, random_state=random_state)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "least populated class" warning
+        folds = [
+            (tr.astype(np.int64), te.astype(np.int64)) for tr, te in splitter.split(y, y, group_ids)
+        ]
+    return [(tr, te) for tr, te in folds if te.size and tr.size]
 
 
 def out_of_fold(

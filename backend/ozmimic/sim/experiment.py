@@ -149,6 +149,7 @@ def prepare_teacher(teacher_name: str, config: ExperimentConfig) -> dict[str, An
         demos.result.dataset.y,
         folds=config.table_folds,
         random_state=config.seed,
+        groups=demos.result.dataset.dialog_index,
     )
     # Oracle dynamics per user type: EM on many teacher dialogs with that type alone.
     tracker0 = BeliefTracker(theta0)
@@ -288,6 +289,7 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
                 folds=config.table_folds,
                 random_state=config.seed,
                 extra=None if extra is None else (extra.X, extra.y),
+                groups=result.dataset.dialog_index,
             )
 
     with threadpool_limits(1):

@@ -88,3 +88,21 @@ def test_no_labels_is_a_clear_error(recorded: tuple[DialogModel, list[LabeledDia
 def test_lengths_must_agree() -> None:
     with pytest.raises(ValueError, match="lengths differ"):
         LabeledDialog(acts=["present"], evidence=[], labels=["present"])
+
+
+def test_cross_validated_metrics_grouped_by_dialog(
+    recorded: tuple[DialogModel, list[LabeledDialog]],
+) -> None:
+    from ozmimic.learning.evaluation import cross_validated_metrics
+
+    model, dialogs = recorded
+    result = retrain(dialogs, model, RetrainConfig(learn_model=False))
+    assert result.dataset is not None
+    data = result.dataset
+    table = cross_validated_metrics(
+        result.policy, data.X, data.y, folds=5, random_state=0, groups=data.dialog_index
+    )
+    assert table is not None
+    assert set(table["per_act"]) == set(np.unique(data.y))
+    assert sum(c["support"] for c in table["per_act"].values()) == len(data)
+    assert 0.5 < table["accuracy"] <= 1.0

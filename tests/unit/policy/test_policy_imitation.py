@@ -144,3 +144,27 @@ def test_one_row_predictions_equal_batch_predictions(estimator: str) -> None:
     policy = ImitationPolicy(estimator=estimator).fit(X, y)
     rows = np.vstack([policy.predict_proba(X[i]) for i in range(100)])
     assert np.array_equal(rows, policy.predict_proba(X[:100]))
+
+
+def test_grouped_folds_keep_each_group_whole_and_cover_every_row_once() -> None:
+    from ozmimic.policy.imitation import grouped_stratified_folds
+
+    rng = np.random.default_rng(3)
+    groups = np.repeat(np.arange(30), rng.integers(2, 9, size=30))
+    y = rng.integers(0, 4, size=groups.size).astype(np.int64)
+    y[groups == 7] = 4  # a rare act, all in one dialog
+    folds = grouped_stratified_folds(y, groups, 10, random_state=0)
+    assert len(folds) == 10
+    tested = np.concatenate([te for _, te in folds])
+    assert np.array_equal(np.sort(tested), np.arange(y.size))
+    for train, test in folds:
+        assert not set(groups[train]) & set(groups[test])
+        assert train.size + test.size == y.size
+
+
+def test_grouped_folds_need_two_groups() -> None:
+    from ozmimic.policy.imitation import grouped_stratified_folds
+
+    y = np.array([0, 1, 0, 1], dtype=np.int64)
+    assert grouped_stratified_folds(y, np.zeros(4), 10, random_state=0) == []
+    assert len(grouped_stratified_folds(y, np.array([0, 0, 1, 1]), 10, random_state=0)) == 2
