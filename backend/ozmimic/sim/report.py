@@ -320,8 +320,10 @@ def _report_markdown(result: ExperimentResult, finding: dict[str, Any] | None) -
         "",
         "Precision and recall per dialog act of the effective policy, by "
         f"{c.table_folds}-fold cross-validation over the dataset at that point (dialog 1: "
-        "the teacher dataset of the demonstrations; later: the last H dialogs), so no "
-        "prediction comes from a model trained on that turn. `n` is the support.",
+        "the teacher dataset of the demonstrations; later: the last H dialogs), the folds "
+        "stratified by act and grouped by dialog, so no prediction comes from a model "
+        "trained on any turn of that dialog. `n` is the support; `-` marks an act that "
+        "does not occur in that dataset.",
         "",
     ]
     for teacher in c.teachers:
