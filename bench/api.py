@@ -123,8 +123,14 @@ async def _robot_loop(
                 return
 
 
-async def _bare_loop(client: Any, url: str, stop_at: float, stats: dict[str, Any]) -> None:
+async def _bare_loop(
+    client: Any, url: str, stop_at: float, stats: dict[str, Any], speak_seconds: float = 0.0
+) -> None:
+    if speak_seconds:
+        await asyncio.sleep(random.random() * speak_seconds)
     while time.perf_counter() < stop_at:
+        if speak_seconds:
+            await asyncio.sleep(speak_seconds)
         started = time.perf_counter()
         await _send(client, stats, "POST", f"{url}/insert", json={"turn": 1, "user_act": "silence"})
         stats["observation_ms"].append((time.perf_counter() - started) * 1000)
@@ -176,12 +182,14 @@ async def _generate(config: dict[str, Any]) -> dict[str, Any]:
                         config["url"],
                         warm,
                         {"turns": 0, "requests": 0, "observation_ms": []},
+                        config["speak_seconds"],
                     )
                     for _ in range(config["robots"])
                 ]
             )
             tasks = [
-                _bare_loop(client, config["url"], stop, stats) for _ in range(config["robots"])
+                _bare_loop(client, config["url"], stop, stats, config["speak_seconds"])
+                for _ in range(config["robots"])
             ]
         started = time.perf_counter()
         await asyncio.gather(*tasks)
@@ -331,14 +339,17 @@ def main() -> None:
         bare = start_bare_server(bare_url, port)
         try:
             wait_for(f"http://127.0.0.1:{port}/docs", bare)
-            baseline = run_generator(
+            clients = {"kind": "bare", "url": f"http://127.0.0.1:{port}", "robots": args.robots}
+            bare_paced = run_generator(
                 {
-                    "kind": "bare",
-                    "url": f"http://127.0.0.1:{port}",
-                    "robots": args.robots,
-                    "seconds": args.seconds,
-                    "warmup": args.warmup,
+                    **clients,
+                    "seconds": args.paced_seconds,
+                    "speak_seconds": args.speak_seconds,
+                    "warmup": max(args.warmup, args.speak_seconds * 2),
                 }
+            )
+            baseline = run_generator(
+                {**clients, "seconds": args.seconds, "warmup": args.warmup, "speak_seconds": 0.0}
             )
         finally:
             bare.terminate()
@@ -350,7 +361,14 @@ def main() -> None:
         )
     )
     print(summary(f"saturated ozmimic turn loop, {args.seconds:.0f} s", api, "turns"))
-    print(summary("bare FastAPI insert endpoint", baseline, "inserts"))
+    print(
+        summary(
+            f"bare insert, each client idle {args.speak_seconds:g} s between calls",
+            bare_paced,
+            "inserts",
+        )
+    )
+    print(summary("saturated bare FastAPI insert endpoint", baseline, "inserts"))
     turn_ratio = (api["turns"] / api["seconds"]) / (baseline["turns"] / baseline["seconds"])
     print(f"turns/s ÷ bare inserts/s: {turn_ratio:.2f} (a turn is 3 requests)")
     ratio = (api["requests"] / api["seconds"]) / (baseline["requests"] / baseline["seconds"])

@@ -3,12 +3,16 @@ robots keep posting turns to the same server.
 
 The server (`ozmimic serve --no-scheduler`, SQLite) runs the retrain the way the scheduler
 does, in its niced retrain process; the robots are a load generator in a separate process.
-The robots' observation-call latency while the retrain runs is compared with the same
-robots' latency just before it, in the same run. Prints the retrain's seconds (inside the
-job, and the wall time of the API call), both p99s and their ratio, and last the p99
-during the retrain. Goals: retrain under 2 s, p99 during it under 50 ms.
+Each robot spends ``--speak-seconds`` executing an act before it reports the observation,
+as a robot that speaks does (with no pause at all, 16 requests always in flight make any
+latency 16 ÷ throughput). The retrain runs ``--retrains`` times in a row, so that enough
+turns overlap one; the robots' observation-call latency during the retrains is compared
+with the same robots' latency before them, in the same run. Prints the retrain's seconds
+(inside the job, and the wall time of the API call), both p99s and their ratio, and last
+the p99 during the retrains. Goals: retrain under 2 s, p99 during it under 50 ms.
 
     .venv/bin/python bench/retrain.py [--robots 16] [--dialogs 80] [--baseline 8]
+        [--speak-seconds 0.5] [--retrains 10]
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ import argparse
 import asyncio
 import json
 import os
+import random
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -49,6 +55,8 @@ async def _robot(client: Any, config: dict[str, Any], index: int, samples: list[
     dialog = opened.json()["id"]
     turn = 0
     stop = Path(config["stop_file"])
+    speak = config["speak_seconds"]
+    await asyncio.sleep(random.random() * speak)  # robots do not all speak in step
     while not stop.exists():
         turn += 1
         act = ACTS[(turn - 1) % len(ACTS)]
@@ -60,6 +68,7 @@ async def _robot(client: Any, config: dict[str, Any], index: int, samples: list[
         decided.raise_for_status()
         polled = await client.get(f"{url}/api/v1/dialogs/{dialog}/next-action", headers=robot)
         polled.raise_for_status()
+        await asyncio.sleep(speak)
         started_wall, started = time.time(), time.perf_counter()
         observed = await client.post(
             f"{url}/api/v1/dialogs/{dialog}/observations",
@@ -67,7 +76,7 @@ async def _robot(client: Any, config: dict[str, Any], index: int, samples: list[
             headers={**robot, "Idempotency-Key": f"{dialog}-{turn}"},
         )
         observed.raise_for_status()
-        samples.append((started_wall, (time.perf_counter() - started) * 1000.0))
+        samples.append((started_wall, (time.perf_counter() - started) * 1000.0, time.time()))
 
 
 async def _generate(config: dict[str, Any]) -> list[Any]:
@@ -86,6 +95,8 @@ def main() -> None:
     parser.add_argument("--robots", type=int, default=16)
     parser.add_argument("--dialogs", type=int, default=80)
     parser.add_argument("--baseline", type=float, default=8.0, help="seconds before the retrain")
+    parser.add_argument("--speak-seconds", type=float, default=0.5, help="a robot's time per act")
+    parser.add_argument("--retrains", type=int, default=10)
     args = parser.parse_args()
 
     import httpx
@@ -132,6 +143,7 @@ def main() -> None:
                 "robot_tokens": robot_tokens,
                 "wizard_token": credentials.wizard_token,
                 "stop_file": str(stop_file),
+                "speak_seconds": args.speak_seconds,
             }
             generator = subprocess.Popen(
                 [sys.executable, __file__, "--generate"],
@@ -143,11 +155,16 @@ def main() -> None:
             generator.stdin.write(json.dumps(config))
             generator.stdin.close()
             time.sleep(args.baseline)
-            retrain_started = time.time()
-            measured = admin.post("/api/v1/models/retrain", json={})
-            retrain_ended = time.time()
-            measured.raise_for_status()
-            time.sleep(1.0)
+            windows: list[tuple[float, float]] = []
+            walls: list[float] = []
+            for _ in range(args.retrains):
+                retrain_started = time.time()
+                measured = admin.post("/api/v1/models/retrain", json={})
+                windows.append((retrain_started, time.time()))
+                measured.raise_for_status()
+                walls.append(windows[-1][1] - retrain_started)
+                time.sleep(0.5)
+            time.sleep(0.5)
             stop_file.touch()
             assert generator.stdout is not None
             out = generator.stdout.read()
@@ -158,16 +175,22 @@ def main() -> None:
             server.stop()
     samples = json.loads(out.strip().splitlines()[-1])
     # The first second is connection set-up and the dialogs' first turns.
-    begin = min(t for t, _ in samples) + 1.0
-    before = [ms for t, ms in samples if begin <= t < retrain_started]
-    during = [ms for t, ms in samples if retrain_started <= t <= retrain_ended]
+    begin = min(t for t, _, _ in samples) + 1.0
+    first_retrain = windows[0][0]
+    before = [ms for t, ms, _ in samples if begin <= t and t + ms / 1000 < first_retrain]
+
+    def overlaps_a_retrain(started: float, ended: float) -> bool:
+        return any(started <= stop and ended >= start for start, stop in windows)
+
+    during = [ms for t, ms, ended in samples if overlaps_a_retrain(t, ended)]
     version = measured.json()["version"]
     job_seconds = version["timings"]["total_seconds"]
-    wall = retrain_ended - retrain_started
+    wall = statistics.median(walls)
     p99_before, p99_during = percentile(before, 0.99), percentile(during, 0.99)
     print(
-        f"{args.robots} robots posting turns, SQLite; retrain on {version['n_dialogs']} recorded "
-        f"dialogs ({version['metrics']['n_examples']} labeled turns), H = {args.dialogs}"
+        f"{args.robots} robots posting turns ({args.speak_seconds:g} s per act), SQLite; "
+        f"{args.retrains} retrains on {version['n_dialogs']} recorded dialogs "
+        f"({version['metrics']['n_examples']} labeled turns), H = {args.dialogs}"
     )
     stages = ", ".join(
         f"{k.removesuffix('_seconds')} {v:.2f}"
@@ -175,14 +198,14 @@ def main() -> None:
         if k != "total_seconds"
     )
     idle = first.json()["version"]["timings"]["total_seconds"]
-    print(f"retrain: {job_seconds:.2f} s in the job ({stages}); {wall:.2f} s API call")
+    print(f"last retrain: {job_seconds:.2f} s in the job ({stages}); median API call {wall:.2f} s")
     print(f"the same retrain with no robots (the warm-up one): {idle:.2f} s")
     print(
         f"observation p99 before the retrain: {p99_before:.1f} ms ({len(before)} turns); "
-        f"during it: {p99_during:.1f} ms ({len(during)} turns); "
+        f"during them: {p99_during:.1f} ms ({len(during)} turns overlapping one); "
         f"ratio {p99_during / p99_before:.2f}"
     )
-    print(f"robots' p99 during the retrain: {p99_during:.1f} ms")
+    print(f"robots' p99 during the retrains: {p99_during:.1f} ms")
 
 
 if __name__ == "__main__":

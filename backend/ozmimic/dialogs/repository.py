@@ -4,10 +4,19 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import bindparam, select, update
 from sqlalchemy.orm import Session
 
 from ozmimic.models import Dialog, IdempotencyKey, Turn
+
+# Built once: every turn runs these, and building a statement costs more than running it.
+_DIALOG = select(Dialog).where(Dialog.id == bindparam("dialog_id"))
+# PostgreSQL: serialise writers of one dialog. SQLite: BEGIN IMMEDIATE already did.
+_DIALOG_FOR_UPDATE = _DIALOG.with_for_update()
+_TURN = select(Turn).where(Turn.dialog_id == bindparam("dialog_id"), Turn.turn == bindparam("turn"))
+_IDEMPOTENCY_KEY = select(IdempotencyKey).where(
+    IdempotencyKey.scope == bindparam("scope"), IdempotencyKey.key == bindparam("key")
+)
 
 
 class DialogRepository:
@@ -15,11 +24,8 @@ class DialogRepository:
         self.session = session
 
     def get(self, dialog_id: int, *, lock: bool = False) -> Dialog | None:
-        query = select(Dialog).where(Dialog.id == dialog_id)
-        if lock:
-            # PostgreSQL: serialise writers of one dialog. SQLite: BEGIN IMMEDIATE already did.
-            query = query.with_for_update()
-        return self.session.scalar(query)
+        query = _DIALOG_FOR_UPDATE if lock else _DIALOG
+        return self.session.scalar(query, {"dialog_id": dialog_id})
 
     def add(self, dialog: Dialog) -> Dialog:
         self.session.add(dialog)
@@ -32,9 +38,7 @@ class DialogRepository:
         return turn
 
     def turn(self, dialog_id: int, turn: int) -> Turn | None:
-        return self.session.scalar(
-            select(Turn).where(Turn.dialog_id == dialog_id, Turn.turn == turn)
-        )
+        return self.session.scalar(_TURN, {"dialog_id": dialog_id, "turn": turn})
 
     def turns(self, dialog_id: int) -> list[Turn]:
         query = select(Turn).where(Turn.dialog_id == dialog_id).order_by(Turn.turn)
@@ -92,10 +96,8 @@ class IdempotencyRepository:
         self.session = session
 
     def find(self, scope: str, key: str) -> IdempotencyKey | None:
-        return self.session.scalar(
-            select(IdempotencyKey).where(IdempotencyKey.scope == scope, IdempotencyKey.key == key)
-        )
+        return self.session.scalar(_IDEMPOTENCY_KEY, {"scope": scope, "key": key})
 
     def add(self, record: IdempotencyKey) -> None:
+        # Written by the commit's flush: it is always the request's last change.
         self.session.add(record)
-        self.session.flush()

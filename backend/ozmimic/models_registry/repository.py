@@ -9,6 +9,9 @@ from ozmimic.db.advisory import SEED_LOCK, lock_until_commit
 from ozmimic.db.base import utcnow
 from ozmimic.models import ActiveModel, ModelVersion
 
+# Built once: every turn asks it.
+_ACTIVE_ID = select(ActiveModel.model_version_id).where(ActiveModel.id == 1)
+
 
 class ModelVersionRepository:
     def __init__(self, session: Session) -> None:
@@ -19,7 +22,7 @@ class ModelVersionRepository:
         lock_until_commit(self.session, SEED_LOCK)
 
     def active_id(self) -> int | None:
-        return self.session.scalar(select(ActiveModel.model_version_id).where(ActiveModel.id == 1))
+        return self.session.scalar(_ACTIVE_ID)
 
     def get(self, version_id: int) -> ModelVersion | None:
         return self.session.get(ModelVersion, version_id)
