@@ -12,10 +12,12 @@ from typing import Any
 
 import anyio.to_thread
 from fastapi import FastAPI, Request
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from pydantic import BaseModel
 
 from ozmimic import __version__
+from ozmimic.auth.deps import CurrentPrincipal
 from ozmimic.auth.limiter import LoginRateLimiter
 from ozmimic.auth.router import router as auth_router
 from ozmimic.db.engine import is_sqlite, make_engine, make_sessionmaker
@@ -116,6 +118,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version=__version__,
         summary="A Wizard-of-Oz console that learns the wizard's dialog policy.",
         lifespan=lifespan,
+        # Served below behind authentication: only /health and the login answer unnamed.
+        openapi_url=None,
+        docs_url=None,
+        redoc_url=None,
     )
     install_error_handlers(app)
     install_storage_error_handlers(app)
@@ -133,6 +139,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def health() -> Health:
         """Liveness; the only API route that needs no credentials."""
         return Health(status="ok", version=__version__)
+
+    @app.get("/openapi.json", include_in_schema=False)
+    async def openapi_schema(_: CurrentPrincipal) -> JSONResponse:
+        return JSONResponse(app.openapi())
+
+    @app.get("/docs", include_in_schema=False)
+    async def api_docs(_: CurrentPrincipal) -> HTMLResponse:
+        return get_swagger_ui_html(openapi_url="/openapi.json", title="ozmimic API")
 
     for router in (
         ops_router,

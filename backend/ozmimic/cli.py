@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ipaddress
 import json
 import sys
 from collections.abc import Iterator
@@ -16,6 +15,7 @@ from rich.table import Table
 from sqlalchemy.orm import Session
 
 from ozmimic.experiment_cli import app as experiment_app
+from ozmimic.network import is_loopback
 from ozmimic.settings import Settings
 
 if TYPE_CHECKING:
@@ -40,15 +40,6 @@ def _settings() -> Settings:
     except ValueError as error:
         console.print(f"[red]configuration error:[/red] {error}")
         raise typer.Exit(2) from error
-
-
-def _is_loopback(host: str) -> bool:
-    if host in {"localhost", ""}:
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 @contextmanager
@@ -90,7 +81,7 @@ def serve(
         settings = settings.model_copy(update={"scheduler": False})
     configure_logging(settings.log_level, settings.log_format)
     sys.setswitchinterval(settings.gil_switch_interval_ms / 1000)
-    if not _is_loopback(host) and not settings.admin_password:
+    if not is_loopback(host) and not settings.admin_password:
         console.print(
             f"[red]refusing to bind to {host}:[/red] set OZMIMIC_ADMIN_PASSWORD before serving "
             "beyond loopback"
@@ -98,7 +89,7 @@ def serve(
         raise typer.Exit(2)
     with _session(settings) as session:
         generated = ensure_admin(session, settings)
-    shown = "localhost" if _is_loopback(host) else host
+    shown = "localhost" if is_loopback(host) else host
     if generated:
         console.print(
             f"[bold green]Log in at http://{shown}:{port} as admin / {generated}[/bold green]"

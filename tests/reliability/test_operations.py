@@ -26,12 +26,32 @@ def _metric(text: str, name: str, **labels: str) -> float:
     return total
 
 
-def test_health_and_ready_answer_without_credentials(api: Api) -> None:
+def test_health_answers_anyone_and_ready_anyone_named(api: Api) -> None:
+    # The test client is not on loopback ("testclient"), as a caller through a proxy is not.
     health = api.client.get("/health")
     assert health.status_code == 200 and health.json()["status"] == "ok"
-    ready = api.client.get("/ready")
+    assert api.client.get("/ready").status_code == 401
+    ready = api.as_(api.credentials.robot_token).get("/ready")
     assert ready.status_code == 200
     assert ready.json() == {"status": "ready", "database": True, "model": True, "message": None}
+
+
+def test_ready_needs_no_credentials_on_this_machine(shared_live_server: LiveServer) -> None:
+    ready = httpx.get(f"{shared_live_server.url}/ready", timeout=30)
+    assert ready.status_code == 200 and ready.json()["status"] == "ready"
+
+
+def test_the_schema_and_its_docs_need_credentials(api: Api) -> None:
+    for path in ("/openapi.json", "/docs"):
+        refused = api.client.get(path)
+        assert refused.status_code == 401, path
+        assert "Bearer" in refused.json()["message"]
+    schema = api.as_(api.credentials.researcher_token).get("/openapi.json")
+    assert schema.status_code == 200
+    assert "/api/v1/dialogs/{dialog_id}/observations" in schema.json()["paths"]
+    docs = api.as_(api.credentials.robot_token).get("/docs")
+    assert docs.status_code == 200 and "swagger-ui" in docs.text
+    assert "redoc" not in api.client.get("/redoc").text.lower()  # the console, not ReDoc
 
 
 def test_metrics_need_researcher_or_admin(api: Api) -> None:

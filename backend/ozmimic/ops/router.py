@@ -1,20 +1,21 @@
-"""/ready (probe, no credentials) and /metrics (Prometheus text, researcher or admin)."""
+"""/ready (probe: no credentials from this machine) and /metrics (researcher or admin)."""
 
 from __future__ import annotations
 
 import logging
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Response
+from fastapi import APIRouter, Depends, Request, Response
 from fastapi.responses import JSONResponse
 from prometheus_client import CONTENT_TYPE_LATEST, REGISTRY, generate_latest
 from sqlalchemy import text
 from sqlalchemy.exc import SQLAlchemyError
 
-from ozmimic.auth.deps import RequireRole
+from ozmimic.auth.deps import RequireRole, get_principal
 from ozmimic.auth.principal import Principal
 from ozmimic.errors import ServiceError
 from ozmimic.models_registry.repository import ModelVersionRepository
+from ozmimic.network import is_loopback
 from ozmimic.ops import metrics
 from ozmimic.ops.schemas import Readiness
 from ozmimic.runtime import RuntimeDep
@@ -24,14 +25,26 @@ log = logging.getLogger("ozmimic.ops")
 MetricsReader = Annotated[Principal, Depends(RequireRole("researcher"))]
 
 
+async def loopback_or_authenticated(request: Request) -> None:
+    """Health checks on the machine itself (compose, systemd) need no token; others do.
+
+    A proxy on another host is not loopback, so the world never reaches /ready unnamed.
+    """
+    if not is_loopback(request.client.host if request.client else None):
+        await get_principal(request)
+
+
 @router.get(
     "/ready",
     operation_id="getReadiness",
     response_model=Readiness,
     responses={503: {"model": Readiness, "description": "Not ready (database or model)"}},
 )
-def ready(runtime: RuntimeDep) -> JSONResponse:
-    """Readiness probe: the database answers and the active model loads (no credentials)."""
+def ready(
+    runtime: RuntimeDep, _: Annotated[None, Depends(loopback_or_authenticated)]
+) -> JSONResponse:
+    """Readiness probe: the database answers and the active model loads (any role; no
+    credentials needed from loopback)."""
     database = model = False
     message = None
     try:

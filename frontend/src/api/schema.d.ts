@@ -1025,7 +1025,8 @@ export interface paths {
         };
         /**
          * Ready
-         * @description Readiness probe: the database answers and the active model loads (no credentials).
+         * @description Readiness probe: the database answers and the active model loads (any role; no
+         *     credentials needed from loopback).
          */
         get: operations["getReadiness"];
         put?: never;
