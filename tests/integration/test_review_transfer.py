@@ -67,6 +67,26 @@ def test_jsonl_export_import_export_is_identical(api: Api, backend: str, tmp_pat
             assert replay.json()["tags"] == ["gt:interested"]
             assert replay.json()["turns"][1]["label"] == "ask_repeat"
 
+            # The same file again (lines reordered): nothing is stored twice.
+            reordered = "\n".join(reversed(first.text.splitlines())) + "\n"
+            twice = client.post(
+                f"{REVIEW}/import/jsonl",
+                files={"file": ("dialogs.jsonl", reordered.encode(), "application/x-ndjson")},
+                headers=headers,
+            )
+            assert twice.status_code == 200, twice.text
+            assert twice.json()["dialogs"] == 0 and twice.json()["dialog_ids"] == []
+            assert twice.json()["skipped"] == [
+                f"line {n}: already imported as dialog {result['dialog_ids'][3 - n]}"
+                for n in (1, 2, 3)
+            ]
+            after = client.get(
+                f"{REVIEW}/export/dialogs.jsonl",
+                params={"created_to": "2100-01-01T00:00:00+00:00"},
+                headers=headers,
+            )
+            assert after.text == again.text
+
 
 def test_turns_csv_has_one_row_per_turn_with_the_belief_flattened(api: Api) -> None:
     ids = record_dialogs(api, 2)

@@ -35,3 +35,7 @@ class Dialog(Base):
     end_reason: Mapped[str | None] = mapped_column(String(32), nullable=True)
     # Set in the research workbench: retraining leaves the whole dialog out (EM and policy).
     excluded: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
+    # sha256 of the JSONL record it was imported from: the same record is never stored twice.
+    import_digest: Mapped[str | None] = mapped_column(
+        String(64), nullable=True, unique=True, index=True
+    )

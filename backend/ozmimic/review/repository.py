@@ -84,6 +84,10 @@ class ReviewRepository:
     def __init__(self, session: Session) -> None:
         self.session = session
 
+    def dialog_imported_as(self, import_digest: str) -> int | None:
+        """The dialog stored from the JSONL record with this digest, if any."""
+        return self.session.scalar(select(Dialog.id).where(Dialog.import_digest == import_digest))
+
     # ---- browsing ---------------------------------------------------------------------------
     def page(self, f: DialogFilter, before_id: int | None, limit: int) -> list[Any]:
         """One keyset page, newest first: rows with id < `before_id` (no OFFSET scans)."""

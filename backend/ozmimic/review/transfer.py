@@ -9,6 +9,7 @@ importing into another instance and exporting again gives the same bytes.
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import secrets
@@ -236,10 +237,20 @@ def _check_record(record: Any, line: int) -> dict[str, Any]:
     return record
 
 
+def record_digest(record: dict[str, Any]) -> str:
+    """The record's identity, whatever the file's key order or spacing."""
+    canonical = json.dumps(record, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
 def import_jsonl(session: Session, lines: Iterable[str], domain: Any) -> ImportResult:
-    """Store every dialog of an export as new dialogs (new ids, no model version)."""
+    """Store every dialog of an export as new dialogs (new ids, no model version).
+
+    A record imported before (by this or an earlier import) is skipped, not stored again:
+    importing the same file twice must not double a study's data."""
     repo = ReviewRepository(session)
     ids: list[int] = []
+    skipped: list[str] = []
     n_turns = 0
     for number, line in enumerate(lines, start=1):
         if not line.strip():
@@ -255,6 +266,11 @@ def import_jsonl(session: Session, lines: Iterable[str], domain: Any) -> ImportR
                         f"line {number}: turn {turn.get('turn')}: unknown act {turn[name]!r}",
                         field="file",
                     )
+        digest = record_digest(record)
+        earlier = repo.dialog_imported_as(digest)
+        if earlier is not None:
+            skipped.append(f"line {number}: already imported as dialog {earlier}")
+            continue
         dialog = Dialog(
             **{f: record[f] for f in DIALOG_FIELDS},
             **{f: _parse_time(record.get(f), f) for f in DIALOG_TIMES},
@@ -262,6 +278,7 @@ def import_jsonl(session: Session, lines: Iterable[str], domain: Any) -> ImportR
             belief=record["belief"],
             marginals=record["marginals"],
             model_version_id=None,
+            import_digest=digest,
         )
         repo.add(dialog)
         repo.add_all(
@@ -307,7 +324,7 @@ def import_jsonl(session: Session, lines: Iterable[str], domain: Any) -> ImportR
         )
         ids.append(dialog.id)
         n_turns += len(record["turns"])
-    return ImportResult(dialogs=len(ids), turns=n_turns, dialog_ids=ids, skipped=[])
+    return ImportResult(dialogs=len(ids), turns=n_turns, dialog_ids=ids, skipped=skipped)
 
 
 def _csv_observation(row: dict[str, str], line: int) -> dict[str, Any]:
