@@ -26,7 +26,7 @@ WAKING_EVENTS = frozenset({"decision", "dialog.ended", "observation"})
 
 def build_executor(runtime: Runtime) -> RetrainExecutor:
     runner = RetrainRunner(runtime.settings, runtime.engine, runtime.domain)
-    return RetrainExecutor(runtime.settings, runner)
+    return RetrainExecutor(runtime.settings, runner, on_activated=runtime.models.mark_stale)
 
 
 class BackgroundServices:

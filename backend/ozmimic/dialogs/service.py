@@ -123,7 +123,7 @@ class DialogService:
         replay = request.replay(self.session)
         if replay is not None:
             return replay[0], DialogOut.model_validate(replay[1])
-        loaded = self.runtime.models.get(self.session)
+        loaded = self.runtime.models.current(self.session)
         if body.mode == "autonomous" and loaded.policy is None:
             raise Conflict(
                 "no trained policy is active yet: open the dialog in wizard or dagger mode "
@@ -315,7 +315,7 @@ class DialogService:
                 field="turn",
                 current_turn=dialog.current_turn,
             )
-        loaded = self.runtime.models.get(self.session)
+        loaded = self.runtime.models.current(self.session)
         state = BeliefState.from_dict(dialog.belief)
         try:
             state, posterior = loaded.tracker.update(state, act=turn.act, evidence=evidence)

@@ -1,7 +1,9 @@
 """The active model (θ, tracker, policy) cached in-process and swapped atomically.
 
-Every turn asks the database which version is active (one primary-key read), so a version
-activated by another process is picked up on the next turn.
+``get`` asks the database which version is active (one primary-key read). The turn loop
+uses ``current``, which answers from the cache: activations made in this process mark it
+stale when they commit, and the active-model watcher polls the pointer (twice a second by
+default), so a version activated by another process serves turns here within a second.
 """
 
 from __future__ import annotations
@@ -61,16 +63,30 @@ class ActiveModelCache:
     def __init__(self, domain: Domain) -> None:
         self.domain = domain
         self._current: LoadedModel | None = None
+        self._stale = True
         self._by_id: dict[int, LoadedModel] = {}
         self._lock = threading.Lock()
 
     def peek(self) -> LoadedModel | None:
         return self._current
 
+    def current(self, session: Session) -> LoadedModel:
+        """The active version without a database read, unless nothing trustworthy is cached."""
+        current = self._current
+        if current is not None and not self._stale:
+            return current
+        return self.get(session)
+
+    def mark_stale(self) -> None:
+        """The pointer changed here: the next ``current`` reads it again."""
+        self._stale = True
+
     def get(self, session: Session) -> LoadedModel:
         repository = ModelVersionRepository(session)
+        self._stale = False  # cleared before the read: a change during it marks it again
         active_id = repository.active_id()
         if active_id is None:
+            self._stale = True
             raise Unavailable("no model version is active; run `ozmimic db upgrade` and serve")
         current = self._current
         if current is not None and current.version_id == active_id:

@@ -119,11 +119,13 @@ def activate(session: Session, runtime: Runtime, version_id: int, actor: str) ->
     AuditRepository(session).record(
         actor, "model.activate", f"model:{version_id}", previous=previous
     )
-    bus = runtime.bus
-    on_commit(
-        session,
-        lambda: bus.publish("model.activated", version_id=version_id, previous=previous),
-    )
+    bus, models = runtime.bus, runtime.models
+
+    def announce() -> None:
+        models.mark_stale()
+        bus.publish("model.activated", version_id=version_id, previous=previous)
+
+    on_commit(session, announce)
     return version_info(row, version_id)
 
 
