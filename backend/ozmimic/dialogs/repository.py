@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
-from sqlalchemy import bindparam, select, update
+from sqlalchemy import Table, bindparam, insert, select, update
 from sqlalchemy.orm import Session
 
+from ozmimic.db.base import utcnow
 from ozmimic.models import Dialog, IdempotencyKey, Turn
 
 # Built once: every turn runs these, and building a statement costs more than running it.
@@ -17,6 +18,29 @@ _TURN = select(Turn).where(Turn.dialog_id == bindparam("dialog_id"), Turn.turn =
 _IDEMPOTENCY_KEY = select(IdempotencyKey).where(
     IdempotencyKey.scope == bindparam("scope"), IdempotencyKey.key == bindparam("key")
 )
+
+
+_DIALOGS = cast(Table, Dialog.__table__)
+_ADVANCE_BY_KEYS: dict[frozenset[str], Any] = {}
+
+
+def _advance_statement(names: frozenset[str]) -> Any:
+    # A Core UPDATE built once per set of columns: building it (or taking the ORM-enabled
+    # path) costs several times what SQLite needs to run it.
+    return (
+        update(_DIALOGS)
+        .where(
+            _DIALOGS.c.id == bindparam("dialog_id"),
+            _DIALOGS.c.current_turn == bindparam("from_turn"),
+            _DIALOGS.c.status == "open",
+        )
+        .values({name: bindparam(f"new_{name}") for name in sorted(names)})
+    )
+
+
+_KEYS = cast(Table, IdempotencyKey.__table__)
+_INSERT_KEY = insert(_KEYS)
+_KEY_COLUMNS = ("scope", "key", "method", "path", "request_hash", "status_code", "response")
 
 
 class DialogRepository:
@@ -54,15 +78,13 @@ class DialogRepository:
 
     def advance(self, dialog_id: int, from_turn: int, **values: Any) -> bool:
         """Compare-and-set on the current turn: False if another request moved it first."""
+        statement = _ADVANCE_BY_KEYS.get(frozenset(values))
+        if statement is None:
+            statement = _advance_statement(frozenset(values))
+            _ADVANCE_BY_KEYS[frozenset(values)] = statement
+        params = {f"new_{name}": value for name, value in values.items()}
         result = self.session.execute(
-            update(Dialog)
-            .where(
-                Dialog.id == dialog_id,
-                Dialog.current_turn == from_turn,
-                Dialog.status == "open",
-            )
-            .values(**values)
-            .execution_options(synchronize_session=False)
+            statement, {"dialog_id": dialog_id, "from_turn": from_turn, **params}
         )
         return bool(result.rowcount)  # type: ignore[attr-defined]
 
@@ -99,5 +121,7 @@ class IdempotencyRepository:
         return self.session.scalar(_IDEMPOTENCY_KEY, {"scope": scope, "key": key})
 
     def add(self, record: IdempotencyKey) -> None:
-        # Written by the commit's flush: it is always the request's last change.
-        self.session.add(record)
+        # A prebuilt Core INSERT: the ORM's flush of one row costs several times more.
+        values = {name: getattr(record, name) for name in _KEY_COLUMNS}
+        values["created_at"] = record.created_at or utcnow()
+        self.session.execute(_INSERT_KEY, values)
