@@ -79,8 +79,6 @@ class SqliteWriterGate:
 
 def _configure_sqlite(engine: Engine, background_checkpoints: bool) -> None:
     gate = SqliteWriterGate(SQLITE_BUSY_TIMEOUT_MS / 1000)
-    engine_info: Any = engine
-    engine_info.ozmimic_writer_gate = gate
 
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:

@@ -79,10 +79,12 @@ async def get_session(request: Request) -> AsyncIterator[Session]:
         session.close()  # committed already: no connection left to return
 
 
-def _commit_request_sessions(kwargs: dict[str, Any]) -> None:
-    for value in kwargs.values():
-        if isinstance(value, Session) and value.info.get(_REQUEST_UNIT) and value.in_transaction():
-            value.commit()
+def _request_session(kwargs: dict[str, Any]) -> Session | None:
+    """The endpoint's ``SessionDep`` among its arguments (not a ``ReadSessionDep``)."""
+    return next(
+        (v for v in kwargs.values() if isinstance(v, Session) and v.info.get(_REQUEST_UNIT)),
+        None,
+    )
 
 
 class UnitOfWorkRoute(APIRoute):
@@ -119,14 +121,8 @@ def _queued(endpoint: Callable[..., Any]) -> Callable[..., Any]:
 
     @functools.wraps(endpoint)
     async def run_queued(*args: Any, **kwargs: Any) -> Any:
-        writer: ThreadPoolExecutor | None = next(
-            (
-                value.info.get(_WRITER)
-                for value in kwargs.values()
-                if isinstance(value, Session) and value.info.get(_REQUEST_UNIT)
-            ),
-            None,
-        )
+        session = _request_session(kwargs)
+        writer: ThreadPoolExecutor | None = session.info.get(_WRITER) if session else None
         call = functools.partial(committing, *args, **kwargs)
         if writer is None:
             return await run_in_threadpool(call)
@@ -142,7 +138,9 @@ def _committing(endpoint: Callable[..., Any]) -> Callable[..., Any]:
     @functools.wraps(endpoint)
     def run_and_commit(*args: Any, **kwargs: Any) -> Any:
         result = endpoint(*args, **kwargs)
-        _commit_request_sessions(kwargs)
+        session = _request_session(kwargs)
+        if session is not None and session.in_transaction():
+            session.commit()
         return result
 
     return run_and_commit

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Any, cast
 
 from sqlalchemy import Table, bindparam, insert, select, update
@@ -21,9 +22,9 @@ _IDEMPOTENCY_KEY = select(IdempotencyKey).where(
 
 
 _DIALOGS = cast(Table, Dialog.__table__)
-_ADVANCE_BY_KEYS: dict[frozenset[str], Any] = {}
 
 
+@functools.cache
 def _advance_statement(names: frozenset[str]) -> Any:
     # A Core UPDATE built once per set of columns: building it (or taking the ORM-enabled
     # path) costs several times what SQLite needs to run it.
@@ -78,10 +79,7 @@ class DialogRepository:
 
     def advance(self, dialog_id: int, from_turn: int, **values: Any) -> bool:
         """Compare-and-set on the current turn: False if another request moved it first."""
-        statement = _ADVANCE_BY_KEYS.get(frozenset(values))
-        if statement is None:
-            statement = _advance_statement(frozenset(values))
-            _ADVANCE_BY_KEYS[frozenset(values)] = statement
+        statement = _advance_statement(frozenset(values))
         params = {f"new_{name}": value for name, value in values.items()}
         result = self.session.execute(
             statement, {"dialog_id": dialog_id, "from_turn": from_turn, **params}
