@@ -46,15 +46,20 @@ def percentile(values: list[float], q: float) -> float:
 
 # ---- load generator (runs in its own process) -------------------------------------------
 async def _send(client: Any, stats: dict[str, Any], method: str, url: str, **kwargs: Any) -> Any:
-    """A robot that retries a dropped connection (every write carries an Idempotency-Key)."""
-    import httpx
+    """A robot that retries a dropped connection (every write carries an Idempotency-Key).
+
+    aiohttp rather than httpx: the generator's own time per request is part of every figure
+    it reports, and aiohttp's is a fraction of httpx's.
+    """
+    import aiohttp
 
     for attempt in range(3):
         try:
-            response = await client.request(method, url, **kwargs)
-            response.raise_for_status()
-            return response
-        except httpx.TransportError:
+            async with client.request(method, url, **kwargs) as response:
+                body = await response.read()
+                response.raise_for_status()
+                return json.loads(body) if body else None
+        except (aiohttp.ClientConnectionError, aiohttp.ClientPayloadError):
             stats["retries"] = stats.get("retries", 0) + 1
             if attempt == 2:
                 raise
@@ -86,7 +91,7 @@ async def _robot_loop(
             json={"robot": robot},
             headers={**robot_headers, "Idempotency-Key": secrets.token_hex(8)},
         )
-        dialog = opened.json()["id"]
+        dialog = opened["id"]
         stats["requests"] += 1
         for turn in range(1, END_AT + 1):
             act = "end" if turn == END_AT else ACTS[(turn - 1) % len(ACTS)]
@@ -139,11 +144,12 @@ async def _bare_loop(
 
 
 async def _generate(config: dict[str, Any]) -> dict[str, Any]:
-    import httpx
+    import aiohttp
 
     stats: dict[str, Any] = {"turns": 0, "requests": 0, "observation_ms": []}
-    limits = httpx.Limits(max_connections=config["robots"] + 4)
-    async with httpx.AsyncClient(limits=limits, timeout=60) as client:
+    connector = aiohttp.TCPConnector(limit=config["robots"] + 4)
+    timeout = aiohttp.ClientTimeout(total=60)
+    async with aiohttp.ClientSession(connector=connector, timeout=timeout) as client:
         warm = time.perf_counter() + config["warmup"]
         stop = warm + config["seconds"]
         if config["kind"] == "api":
@@ -377,7 +383,10 @@ def main() -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) >= 2 and sys.argv[1] == "--generate":
-        print(json.dumps(asyncio.run(_generate(json.loads(sys.stdin.read())))))
+        import uvloop  # the server runs on uvloop too (uvicorn's default when installed)
+
+        with asyncio.Runner(loop_factory=uvloop.new_event_loop) as runner:
+            print(json.dumps(runner.run(_generate(json.loads(sys.stdin.read())))))
     elif len(sys.argv) >= 2 and sys.argv[1] == "--bare-server":
         import uvicorn
 

@@ -7,6 +7,7 @@ from typing import Any, cast
 
 from sqlalchemy import Table, bindparam, insert, select, update
 from sqlalchemy.orm import Session
+from sqlalchemy.orm.attributes import set_committed_value
 
 from ozmimic.db.base import utcnow
 from ozmimic.models import Dialog, IdempotencyKey, Turn
@@ -39,6 +40,20 @@ def _advance_statement(names: frozenset[str]) -> Any:
     )
 
 
+_TURNS = cast(Table, Turn.__table__)
+_INSERT_TURN = insert(_TURNS)
+_TURN_COLUMNS = tuple(column.key for column in _TURNS.columns if column.key != "id")
+
+
+@functools.cache
+def _turn_update_statement(names: frozenset[str]) -> Any:
+    return (
+        update(_TURNS)
+        .where(_TURNS.c.id == bindparam("turn_id"))
+        .values({name: bindparam(f"new_{name}") for name in sorted(names)})
+    )
+
+
 _KEYS = cast(Table, IdempotencyKey.__table__)
 _INSERT_KEY = insert(_KEYS)
 _KEY_COLUMNS = ("scope", "key", "method", "path", "request_hash", "status_code", "response")
@@ -58,9 +73,23 @@ class DialogRepository:
         return dialog
 
     def add_turn(self, turn: Turn) -> Turn:
-        self.session.add(turn)
-        self.session.flush()
+        """Insert a new turn with a prebuilt Core INSERT; the object stays out of the session.
+
+        The turn loop writes every row itself: the ORM's flush of one row costs several
+        times what SQLite needs to store it.
+        """
+        values = {name: getattr(turn, name) for name in _TURN_COLUMNS}
+        result = self.session.execute(_INSERT_TURN, values)
+        set_committed_value(turn, "id", result.inserted_primary_key[0])  # type: ignore[attr-defined]
         return turn
+
+    def update_turn(self, turn: Turn, **values: Any) -> None:
+        """Write ``values`` to the turn's row and mirror them on ``turn`` (left clean)."""
+        statement = _turn_update_statement(frozenset(values))
+        params = {f"new_{name}": value for name, value in values.items()}
+        self.session.execute(statement, {"turn_id": turn.id, **params})
+        for name, value in values.items():
+            set_committed_value(turn, name, value)
 
     def turn(self, dialog_id: int, turn: int) -> Turn | None:
         return self.session.scalar(_TURN, {"dialog_id": dialog_id, "turn": turn})

@@ -186,7 +186,11 @@ class DialogService:
             # autonomous falls back to the wizard only if the active version lost its policy.
             turn.teacher_turn = dialog.mode == "wizard" or suggestion is None
         if not turn.teacher_turn and suggestion is not None:
-            self._decide(turn, suggestion["action"], None, "policy", f"policy:v{loaded.version_id}")
+            policy = f"policy:v{loaded.version_id}"
+            for name, value in self._decision(
+                turn, suggestion["action"], None, "policy", policy
+            ).items():
+                setattr(turn, name, value)
             turn.confidence = suggestion["confidence"]
         try:
             self.dialogs.add_turn(turn)
@@ -198,17 +202,20 @@ class DialogService:
         self._announce_turn(dialog, turn)
         return turn
 
-    def _decide(
+    def _decision(
         self, turn: Turn, act: str, speech_act: str | None, source: str, decided_by: str
-    ) -> None:
+    ) -> dict[str, Any]:
+        """The columns that record the act of ``turn``."""
         now = utcnow()
-        turn.act = act
-        turn.summary_act = self.domain.summary_of(act)
-        turn.speech_act = speech_act
-        turn.source = source
-        turn.decided_by = decided_by
-        turn.decided_at = now
-        turn.decision_latency_ms = (now - aware(turn.opened_at)).total_seconds() * 1000.0
+        return {
+            "act": act,
+            "summary_act": self.domain.summary_of(act),
+            "speech_act": speech_act,
+            "source": source,
+            "decided_by": decided_by,
+            "decided_at": now,
+            "decision_latency_ms": (now - aware(turn.opened_at)).total_seconds() * 1000.0,
+        }
 
     def _announce_turn(self, dialog: Dialog, turn: Turn) -> None:
         bus, waiters = self.runtime.bus, self.runtime.waiters
@@ -324,12 +331,16 @@ class DialogService:
                 f"observation impossible under the model: {error}", field="observation"
             ) from error
         marginals = marginals_json(posterior.marginals)
-        turn.observation = body.model_dump(mode="json", exclude={"turn"}, exclude_none=True)
-        turn.observed_at = utcnow()
-        turn.belief_state = state.to_dict()
-        turn.marginals = marginals
+        belief = state.to_dict()
+        self.dialogs.update_turn(
+            turn,
+            observation=body.model_dump(mode="json", exclude={"turn"}, exclude_none=True),
+            observed_at=utcnow(),
+            belief_state=belief,
+            marginals=marginals,
+        )
         done = turn.act == self.domain.end_act
-        values: dict[str, Any] = {"belief": state.to_dict(), "marginals": marginals}
+        values: dict[str, Any] = {"belief": belief, "marginals": marginals}
         if done:
             values.update(status="ended", ended_at=utcnow(), end_reason="end_act")
         else:
@@ -390,8 +401,11 @@ class DialogService:
             return DecisionResult.model_validate(replay[1])
         self._open_only(dialog)
         turn = self._current_turn(dialog, body.turn)
-        now = utcnow()
-        turn.label, turn.label_by, turn.label_at = body.action, self.principal.label, now
+        values: dict[str, Any] = {
+            "label": body.action,
+            "label_by": self.principal.label,
+            "label_at": utcnow(),
+        }
         executed = bool(turn.teacher_turn)
         if executed:
             if turn.act is not None:
@@ -401,8 +415,11 @@ class DialogService:
                     field="turn",
                     current_turn=dialog.current_turn,
                 )
-            self._decide(turn, body.action, body.speech_act, "wizard", self.principal.label)
-        self.session.flush()
+            decision = self._decision(
+                turn, body.action, body.speech_act, "wizard", self.principal.label
+            )
+            values.update(decision)
+        self.dialogs.update_turn(turn, **values)
         result = DecisionResult(
             turn=body.turn,
             action=turn.act or body.action,
