@@ -171,3 +171,45 @@ def test_serve_refuses_non_loopback_without_admin_password(monkeypatch: object) 
         patch.undo()
     assert result.exit_code == 2
     assert "OZMIMIC_ADMIN_PASSWORD" in result.output
+
+
+def test_a_token_revoked_by_another_process_stops_working_within_the_cache_ttl(
+    database_url: str,
+) -> None:
+    """Revoked straight in the database (as another replica would): this process's cache,
+    refreshed ahead of expiry while the token is in use, must not keep it alive."""
+    import time
+
+    from fastapi.testclient import TestClient
+    from tests.fixtures.app import make_settings
+    from tests.fixtures.seeding import seed_accounts
+
+    from ozmimic.app import create_app
+    from ozmimic.auth import security
+    from ozmimic.db.base import utcnow
+
+    ttl = 0.6
+    credentials = seed_accounts(database_url)
+    settings = make_settings(database_url, auth_cache_seconds=ttl)
+    headers = {"Authorization": f"Bearer {credentials.robot_token}"}
+    with TestClient(create_app(settings)) as client:
+        assert client.get("/api/v1/auth/me", headers=headers).status_code == 200
+        engine = make_engine(database_url)
+        try:
+            with make_sessionmaker(engine).begin() as session:
+                digest = security.token_digest(credentials.robot_token)
+                token = session.scalars(select(ApiToken).where(ApiToken.token_hash == digest)).one()
+                token.revoked_at = utcnow()
+        finally:
+            engine.dispose()
+        revoked_at = time.monotonic()
+        seen: list[tuple[float, int]] = []
+        while time.monotonic() - revoked_at < 3 * ttl:
+            started = time.monotonic() - revoked_at
+            seen.append((started, client.get("/api/v1/auth/me", headers=headers).status_code))
+            time.sleep(ttl / 10)
+        # An answer is never older than the ttl: every request sent a ttl after the
+        # revocation is refused (and, once refused, the token stays refused).
+        assert all(status == 401 for started, status in seen if started >= ttl), seen
+        first_refusal = next(i for i, (_, status) in enumerate(seen) if status == 401)
+        assert all(status == 401 for _, status in seen[first_refusal:]), seen

@@ -12,7 +12,7 @@ from fastapi import Depends, Request
 from starlette.concurrency import run_in_threadpool
 
 from ozmimic.auth import security, service
-from ozmimic.auth.bearer_cache import BEARER_CACHE
+from ozmimic.auth.bearer_cache import BEARER_CACHE, refresh_in_background
 from ozmimic.auth.principal import Principal
 from ozmimic.auth.roles import Role
 from ozmimic.errors import Forbidden, NotAuthenticated
@@ -62,11 +62,15 @@ async def _bearer_principal(runtime: Runtime, token: str) -> Principal:
     digest = security.token_digest(token)
     cached = BEARER_CACHE.get(digest, ttl) if ttl > 0 else None
     if cached is not None:
-        return cached
-    generation = BEARER_CACHE.generation
+        if cached.age() > ttl / 2:
+            refresh_in_background(
+                BEARER_CACHE, digest, lambda: _refreshed(runtime, token), _REFRESHER.submit
+            )
+        return cached.principal
+    generation, started = BEARER_CACHE.generation, time.monotonic()
     principal, stale = await run_in_threadpool(_lookup_bearer, runtime, token)
     if ttl > 0:
-        BEARER_CACHE.put(digest, principal, generation)
+        BEARER_CACHE.put(digest, principal, generation, started)
     if stale:
         _touch_later(runtime, principal.id)
     return principal
@@ -77,10 +81,20 @@ def _lookup_bearer(runtime: Runtime, token: str) -> tuple[Principal, bool]:
         return service.principal_from_bearer(session, token)
 
 
+def _refreshed(runtime: Runtime, token: str) -> Principal:
+    principal, stale = _lookup_bearer(runtime, token)
+    if stale:
+        _touch_later(runtime, principal.id)
+    return principal
+
+
 def _cookie_principal(runtime: Runtime, cookie_value: str) -> tuple[Principal, str]:
     with runtime.read_sessionmaker() as session:
         return service.principal_from_cookie(session, cookie_value)
 
+
+# Lookups of tokens in steady use, made ahead of their cache entry's expiry.
+_REFRESHER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ozmimic-auth-refresh")
 
 # "Last used" is bookkeeping: written by one background thread, at most once a minute per
 # token and process, so no request ever waits for the SQLite write lock because of it.
