@@ -12,7 +12,7 @@ with the same robots' latency before them, in the same run. Prints the retrain's
 the p99 during the retrains. Goals: retrain under 2 s, p99 during it under 50 ms.
 
     .venv/bin/python bench/retrain.py [--robots 16] [--dialogs 80] [--baseline 8]
-        [--speak-seconds 0.5] [--retrains 10]
+        [--speak-seconds 0.5] [--retrains 30]
 """
 
 from __future__ import annotations
@@ -43,16 +43,23 @@ def percentile(values: list[float], q: float) -> float:
 
 
 # ---- load generator (its own process) ------------------------------------------------------
+async def _call(client: Any, method: str, url: str, body: Any, headers: dict[str, str]) -> Any:
+    # aiohttp, as in bench/api.py: the generator's own time is part of every latency it reports.
+    async with client.request(method, url, json=body, headers=headers) as response:
+        payload = await response.read()
+        response.raise_for_status()
+        return json.loads(payload) if payload else None
+
+
 async def _robot(client: Any, config: dict[str, Any], index: int, samples: list[Any]) -> None:
     """Dialogs that never end during the run, so the retrain window stays the recorded 80."""
     url = config["url"]
     robot = {"Authorization": f"Bearer {config['robot_tokens'][index]}"}
     wizard = {"Authorization": f"Bearer {config['wizard_token']}"}
-    opened = await client.post(
-        f"{url}/api/v1/dialogs", json={"robot": f"bench-{index}"}, headers=robot
+    opened = await _call(
+        client, "POST", f"{url}/api/v1/dialogs", {"robot": f"bench-{index}"}, robot
     )
-    opened.raise_for_status()
-    dialog = opened.json()["id"]
+    dialog = opened["id"]
     turn = 0
     stop = Path(config["stop_file"])
     speak = config["speak_seconds"]
@@ -60,31 +67,33 @@ async def _robot(client: Any, config: dict[str, Any], index: int, samples: list[
     while not stop.exists():
         turn += 1
         act = ACTS[(turn - 1) % len(ACTS)]
-        decided = await client.post(
+        await _call(
+            client,
+            "POST",
             f"{url}/api/v1/dialogs/{dialog}/decisions",
-            json={"turn": turn, "action": act},
-            headers=wizard,
+            {"turn": turn, "action": act},
+            wizard,
         )
-        decided.raise_for_status()
-        polled = await client.get(f"{url}/api/v1/dialogs/{dialog}/next-action", headers=robot)
-        polled.raise_for_status()
+        await _call(client, "GET", f"{url}/api/v1/dialogs/{dialog}/next-action", None, robot)
         await asyncio.sleep(speak)
         started_wall, started = time.time(), time.perf_counter()
-        observed = await client.post(
+        await _call(
+            client,
+            "POST",
             f"{url}/api/v1/dialogs/{dialog}/observations",
-            json={"turn": turn, "user_act": REPLIES.get(act, "silence"), "attention": True},
-            headers={**robot, "Idempotency-Key": f"{dialog}-{turn}"},
+            {"turn": turn, "user_act": REPLIES.get(act, "silence"), "attention": True},
+            {**robot, "Idempotency-Key": f"{dialog}-{turn}"},
         )
-        observed.raise_for_status()
         samples.append((started_wall, (time.perf_counter() - started) * 1000.0, time.time()))
 
 
 async def _generate(config: dict[str, Any]) -> list[Any]:
-    import httpx
+    import aiohttp
 
     samples: list[Any] = []
-    limits = httpx.Limits(max_connections=config["robots"] + 4)
-    async with httpx.AsyncClient(limits=limits, timeout=60) as client:
+    connector = aiohttp.TCPConnector(limit=config["robots"] + 4)
+    timeout = aiohttp.ClientTimeout(total=60)
+    async with aiohttp.ClientSession(connector=connector, timeout=timeout) as client:
         await asyncio.gather(*[_robot(client, config, i, samples) for i in range(config["robots"])])
     return samples
 
@@ -96,7 +105,7 @@ def main() -> None:
     parser.add_argument("--dialogs", type=int, default=80)
     parser.add_argument("--baseline", type=float, default=8.0, help="seconds before the retrain")
     parser.add_argument("--speak-seconds", type=float, default=0.5, help="a robot's time per act")
-    parser.add_argument("--retrains", type=int, default=10)
+    parser.add_argument("--retrains", type=int, default=30)
     args = parser.parse_args()
 
     import httpx
@@ -210,6 +219,9 @@ def main() -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) >= 2 and sys.argv[1] == "--generate":
-        print(json.dumps(asyncio.run(_generate(json.loads(sys.stdin.read())))))
+        import uvloop
+
+        with asyncio.Runner(loop_factory=uvloop.new_event_loop) as runner:
+            print(json.dumps(runner.run(_generate(json.loads(sys.stdin.read())))))
     else:
         main()

@@ -126,22 +126,23 @@ def test_killed_retrain_process_leaves_active_version_serving_and_nothing_writte
             conninfo = make_url(url).set(drivername="postgresql").render_as_string(False)
             outcome: list[RetrainOutcome] = []
             with psycopg.connect(conninfo) as blocker:
-                # Hold the version table so the retrain blocks at its final write.
-                blocker.execute("LOCK TABLE model_versions IN EXCLUSIVE MODE")
+                # Hold the version table so the retrain process blocks reading the active
+                # version (this process, which stores, reads no version meanwhile).
+                blocker.execute("LOCK TABLE model_versions IN ACCESS EXCLUSIVE MODE")
                 worker = threading.Thread(
                     target=lambda: outcome.append(executor.run(RetrainJob(trigger="test")))
                 )
                 worker.start()
                 with psycopg.connect(conninfo, autocommit=True) as probe:
 
-                    def writer_waiting() -> bool:
+                    def reader_waiting() -> bool:
                         row = probe.execute(
                             "SELECT count(*) FROM pg_stat_activity WHERE wait_event_type = "
-                            "'Lock' AND query ILIKE 'INSERT INTO model_versions%'"
+                            "'Lock' AND query ILIKE 'SELECT%FROM model_versions%'"
                         ).fetchone()
                         return bool(row and row[0])
 
-                    assert wait_for(writer_waiting, timeout=60), "retrain never reached its write"
+                    assert wait_for(reader_waiting, timeout=60), "retrain never started reading"
                     pids = executor.child_pids()
                     assert len(pids) == 1
                     os.kill(pids[0], signal.SIGKILL)

@@ -1,8 +1,10 @@
 """Where retrains run: a niced child process (default) or a thread of this process.
 
 A child process keeps the GIL and the CPU-heavy EM away from the event loop serving
-turns, and being killed costs nothing but that retrain: the lock dies with it and nothing
-was written. The pool is recreated after a child died.
+turns, and being killed costs nothing but that retrain: nothing was written, and the
+retrain lock, held here, is released. The child only prepares the candidate; this process
+stores it (one short transaction, which on SQLite waits its turn at this process's writer
+gate like any turn's write). The pool is recreated after a child died.
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from ozmimic.retraining.job import RetrainJob, RetrainOutcome, RetrainRunner
+from ozmimic.retraining.job import Candidate, RetrainJob, RetrainOutcome, RetrainRunner
+from ozmimic.retraining.lock import RetrainLock
 from ozmimic.settings import Settings
 
 log = logging.getLogger("ozmimic.retraining")
@@ -44,9 +47,9 @@ def _child_init(settings: Settings) -> None:
     )
 
 
-def _child_run(job: RetrainJob) -> RetrainOutcome:
+def _child_prepare(job: RetrainJob) -> Candidate | RetrainOutcome:
     assert _child_runner is not None, "retrain process was not initialised"
-    return _child_runner.run(job)
+    return _child_runner.prepare(job)
 
 
 def _child_ping() -> int:
@@ -59,7 +62,7 @@ class RetrainExecutor:
     def __init__(
         self,
         settings: Settings,
-        runner: RetrainRunner | None = None,
+        runner: RetrainRunner,
         on_activated: Callable[[], None] | None = None,
     ) -> None:
         self.settings = settings
@@ -108,15 +111,25 @@ class RetrainExecutor:
     def _run(self, job: RetrainJob) -> RetrainOutcome:
         if self._closed:
             return RetrainOutcome("skipped", "the service is shutting down")
+        runner = self._runner
         if self.mode == "thread":
-            if self._runner is None:
-                raise RuntimeError("thread executor needs a RetrainRunner")
-            runner = self._runner
             return self._guarded(lambda: runner.run(job))
+        lock = RetrainLock(runner.engine)
+        if not lock.acquire():
+            return RetrainOutcome("skipped", "another retrain is running")
+        try:
+            prepared = self._prepare_in_child(job)
+            if isinstance(prepared, RetrainOutcome):
+                return prepared
+            return self._guarded(lambda: runner.store(job, prepared))
+        finally:
+            lock.release()
+
+    def _prepare_in_child(self, job: RetrainJob) -> Candidate | RetrainOutcome:
         with self._lock:
             pool = self._pool_or_new()
         try:
-            return pool.submit(_child_run, job).result()
+            return pool.submit(_child_prepare, job).result()
         except BrokenProcessPool:
             with self._lock:
                 if self._pool is pool:

@@ -1,11 +1,16 @@
 """One retrain of the lifelong loop, from reading the window to storing the version.
 
-    lock → read the last H ended dialogs → θ by EM (from θ_0) → policy on the training
-    dialogs → held-out gate against the active version → one short write transaction.
+    lock → prepare: read the last H ended dialogs → θ by EM (from θ_0) → policy on the
+    training dialogs → held-out gate against the active version → store: one short write
+    transaction.
 
 Nothing is written before the last step, and that step is a single transaction: a retrain
 that raises or is killed leaves the active version serving and no half-written version.
-Stored turns are only read, so dialogs still open are untouched.
+Stored turns are only read, so dialogs still open are untouched. ``prepare`` hands over a
+``Candidate`` of plain data, so a retrain process can prepare while the serving process
+stores: on SQLite its write then queues on the serving process's own writer gate instead of
+holding the database lock from a low-priority process, which would make every turn sleep
+in SQLite's busy handler until it let go.
 """
 
 from __future__ import annotations
@@ -78,6 +83,23 @@ def json_safe(value: Any) -> Any:
     return value
 
 
+@dataclass(frozen=True)
+class Candidate:
+    """A retrained version ready to store (plain data: it crosses process boundaries)."""
+
+    active_id: int
+    base_id: int
+    data_window: list[int]
+    ended_total: int
+    iteration: int
+    theta: dict[str, Any]
+    policy: dict[str, Any]
+    metrics: dict[str, Any]
+    timings: dict[str, float]
+    gate: GateDecision
+    prepare_seconds: float
+
+
 @dataclass
 class _Read:
     active_id: int
@@ -103,16 +125,22 @@ class RetrainRunner:
         self.read_sessionmaker: sessionmaker[Session] = make_sessionmaker(engine, readonly=True)
 
     def run(self, job: RetrainJob) -> RetrainOutcome:
-        started = time.perf_counter()
+        """The whole retrain in this process, under the retrain lock."""
         lock = RetrainLock(self.engine)
         if not lock.acquire():
             return RetrainOutcome("skipped", "another retrain is running")
         try:
-            return self._run_locked(job, started)
+            prepared = self.prepare(job)
+            return prepared if isinstance(prepared, RetrainOutcome) else self.store(job, prepared)
         finally:
             lock.release()
 
-    def _run_locked(self, job: RetrainJob, started: float) -> RetrainOutcome:
+    def prepare(self, job: RetrainJob) -> Candidate | RetrainOutcome:
+        """Everything but the write; the caller holds the retrain lock.
+
+        Returns the outcome instead when there is nothing to store (skipped or failed).
+        """
+        started = time.perf_counter()
         from ozmimic.belief import DialogModel
         from ozmimic.learning.retrain import NotEnoughDataError, RetrainConfig, learn_model, retrain
         from ozmimic.policy import ImitationPolicy
@@ -192,7 +220,19 @@ class RetrainRunner:
             "held_out_accuracy": gate.candidate_accuracy,
             "active_held_out_accuracy": gate.active_accuracy,
         }
-        return self._store(job, data, result.model, result.policy, metrics, timings, gate, started)
+        return Candidate(
+            active_id=data.active_id,
+            base_id=data.base_id,
+            data_window=list(data.window.dialog_ids),
+            ended_total=data.ended_total,
+            iteration=data.iteration,
+            theta=result.model.to_dict(),
+            policy=result.policy.to_dict(),
+            metrics=json_safe(metrics),
+            timings=timings,
+            gate=gate,
+            prepare_seconds=time.perf_counter() - started,
+        )
 
     def _read(self, horizon: int) -> _Read:
         with self.read_sessionmaker() as session:
@@ -217,52 +257,46 @@ class RetrainRunner:
                 iteration=repository.retrain_count() + 1,
             )
 
-    def _store(
-        self,
-        job: RetrainJob,
-        data: _Read,
-        model: Any,
-        policy: Any,
-        metrics: dict[str, Any],
-        timings: dict[str, float],
-        gate: GateDecision,
-        started: float,
-    ) -> RetrainOutcome:
+    def store(self, job: RetrainJob, candidate: Candidate) -> RetrainOutcome:
+        """Store ``candidate`` as a version, activated if the gate accepted it, in one
+        transaction; the caller holds the retrain lock."""
         horizon = job.horizon or self.settings.retrain_horizon
+        timings = dict(candidate.timings)
+        n_dialogs = len(candidate.data_window)
         write_started = time.perf_counter()
         with self.sessionmaker.begin() as session:
             versions = ModelVersionRepository(session)
             audit = AuditRepository(session)
             current = versions.active_id()
-            gate_record = gate.to_dict()
-            activate = job.activate and gate.accepted
-            if activate and current != data.active_id:
+            gate_record = candidate.gate.to_dict()
+            activate = job.activate and candidate.gate.accepted
+            if activate and current != candidate.active_id:
                 # Someone activated (or rolled back to) another version meanwhile: their
                 # choice stands; this candidate was compared with a version no longer active.
                 activate = False
                 gate_record["reason"] += (
                     f"; not activated: version {current} was activated during the retrain"
                 )
-            elif gate.accepted and not job.activate:
+            elif candidate.gate.accepted and not job.activate:
                 gate_record["reason"] += "; not activated: stored only, as requested"
             version = versions.add(
                 ModelVersion(
                     domain=self.domain.name,
                     source="retrain",
-                    parent_id=data.active_id,
-                    theta=model.to_dict(),
-                    policy=policy.to_dict(),
-                    metrics=json_safe(metrics),
-                    n_dialogs=len(data.window),
+                    parent_id=candidate.active_id,
+                    theta=candidate.theta,
+                    policy=candidate.policy,
+                    metrics=candidate.metrics,
+                    n_dialogs=n_dialogs,
                     note=None if activate else str(gate_record["reason"])[:512],
                     created_by=job.actor,
                     trigger=job.trigger,
-                    data_window=list(data.window.dialog_ids),
+                    data_window=candidate.data_window,
                     timings=None,
                     gate=json_safe(gate_record),
-                    iteration=data.iteration,
-                    dagger_beta=beta_for(self.settings, data.iteration, len(data.window), horizon),
-                    ended_total=data.ended_total,
+                    iteration=candidate.iteration,
+                    dagger_beta=beta_for(self.settings, candidate.iteration, n_dialogs, horizon),
+                    ended_total=candidate.ended_total,
                 )
             )
             audit.record(
@@ -270,14 +304,14 @@ class RetrainRunner:
                 "model.retrain",
                 f"model:{version.id}",
                 trigger=job.trigger,
-                base=data.base_id,
+                base=candidate.base_id,
                 gate=gate_record["decision"],
             )
             if activate:
                 versions.set_active(version.id, job.actor)
                 audit.record(job.actor, "model.activate", f"model:{version.id}", previous=current)
             timings["write_seconds"] = time.perf_counter() - write_started
-            timings["total_seconds"] = time.perf_counter() - started
+            timings["total_seconds"] = candidate.prepare_seconds + timings["write_seconds"]
             version.timings = timings
             session.flush()
             version_id = version.id
@@ -290,6 +324,6 @@ class RetrainRunner:
             str(gate_record["reason"]),
             version_id=version_id,
             seconds=timings["total_seconds"],
-            n_dialogs=len(data.window),
-            metrics=json_safe(metrics),
+            n_dialogs=n_dialogs,
+            metrics=candidate.metrics,
         )
