@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 from typing import Any, cast
 
-from sqlalchemy import Table, bindparam, insert, select, update
+from sqlalchemy import Table, and_, bindparam, insert, select, update
 from sqlalchemy.orm import Session
 from sqlalchemy.orm.attributes import set_committed_value
 
@@ -17,6 +17,13 @@ _DIALOG = select(Dialog).where(Dialog.id == bindparam("dialog_id"))
 # PostgreSQL: serialise writers of one dialog. SQLite: BEGIN IMMEDIATE already did.
 _DIALOG_FOR_UPDATE = _DIALOG.with_for_update()
 _TURN = select(Turn).where(Turn.dialog_id == bindparam("dialog_id"), Turn.turn == bindparam("turn"))
+# The dialog and its current turn in one round trip (the turn loop needs both every time).
+_DIALOG_AND_CURRENT = (
+    select(Dialog, Turn)
+    .outerjoin(Turn, and_(Turn.dialog_id == Dialog.id, Turn.turn == Dialog.current_turn))
+    .where(Dialog.id == bindparam("dialog_id"))
+)
+_DIALOG_AND_CURRENT_FOR_UPDATE = _DIALOG_AND_CURRENT.with_for_update(of=Dialog)
 _IDEMPOTENCY_KEY = select(IdempotencyKey).where(
     IdempotencyKey.scope == bindparam("scope"), IdempotencyKey.key == bindparam("key")
 )
@@ -66,6 +73,13 @@ class DialogRepository:
     def get(self, dialog_id: int, *, lock: bool = False) -> Dialog | None:
         query = _DIALOG_FOR_UPDATE if lock else _DIALOG
         return self.session.scalar(query, {"dialog_id": dialog_id})
+
+    def get_with_current_turn(
+        self, dialog_id: int, *, lock: bool = False
+    ) -> tuple[Dialog, Turn | None] | None:
+        query = _DIALOG_AND_CURRENT_FOR_UPDATE if lock else _DIALOG_AND_CURRENT
+        row = self.session.execute(query, {"dialog_id": dialog_id}).first()
+        return None if row is None else (row[0], row[1])
 
     def add(self, dialog: Dialog) -> Dialog:
         self.session.add(dialog)

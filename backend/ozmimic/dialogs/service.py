@@ -92,21 +92,30 @@ class DialogService:
         self._check_robot_access(dialog)
         return dialog
 
+    def _load_with_current_turn(
+        self, dialog_id: int, *, lock: bool = False
+    ) -> tuple[Dialog, Turn | None]:
+        loaded = self.dialogs.get_with_current_turn(dialog_id, lock=lock)
+        if loaded is None:
+            raise NotFound(f"no dialog with id {dialog_id}", field="dialog_id")
+        self._check_robot_access(loaded[0])
+        return loaded
+
     def _open_only(self, dialog: Dialog) -> None:
         if dialog.status != "open":
             raise Conflict(f"dialog {dialog.id} has ended", field="dialog_id", status="ended")
 
-    def _current_turn(self, dialog: Dialog, turn: int) -> Turn:
+    def _current_turn(self, dialog: Dialog, turn: int, current: Turn | None) -> Turn:
+        """``current``: the row of the dialog's current turn, loaded with the dialog."""
         if turn != dialog.current_turn:
             raise Conflict(
                 f"turn {turn} is not current; the current turn is {dialog.current_turn}",
                 field="turn",
                 current_turn=dialog.current_turn,
             )
-        row = self.dialogs.turn(dialog.id, turn)
-        if row is None:  # only a broken database gets here
+        if current is None:  # only a broken database gets here
             raise Conflict(f"turn {turn} of dialog {dialog.id} is missing", field="turn")
-        return row
+        return current
 
     def _check_act(self, act: str, field: str) -> None:
         if act not in self.domain.system_act_names:
@@ -266,9 +275,8 @@ class DialogService:
         )
 
     def next_action(self, dialog_id: int) -> NextAction | None:
-        dialog = self._load(dialog_id)
+        dialog, turn = self._load_with_current_turn(dialog_id)
         self._open_only(dialog)
-        turn = self.dialogs.turn(dialog.id, dialog.current_turn)
         if turn is None or turn.act is None:
             return None
         return self._next_action_of(turn)
@@ -309,13 +317,13 @@ class DialogService:
     ) -> ObservationResult:
         from ozmimic.belief import BeliefState, ImpossibleEvidenceError
 
-        dialog = self._load(dialog_id, lock=True)
+        dialog, current = self._load_with_current_turn(dialog_id, lock=True)
         replay = request.replay(self.session)
         if replay is not None:
             return ObservationResult.model_validate(replay[1])
         evidence = self._evidence(body)
         self._open_only(dialog)
-        turn = self._current_turn(dialog, body.turn)
+        turn = self._current_turn(dialog, body.turn, current)
         if turn.act is None:
             raise Conflict(
                 f"the act of turn {body.turn} is not decided yet; poll next-action first",
@@ -395,12 +403,12 @@ class DialogService:
         self, dialog_id: int, body: DecisionIn, request: IdempotentRequest
     ) -> DecisionResult:
         self._check_act(body.action, "action")
-        dialog = self._load(dialog_id, lock=True)
+        dialog, current = self._load_with_current_turn(dialog_id, lock=True)
         replay = request.replay(self.session)
         if replay is not None:
             return DecisionResult.model_validate(replay[1])
         self._open_only(dialog)
-        turn = self._current_turn(dialog, body.turn)
+        turn = self._current_turn(dialog, body.turn, current)
         values: dict[str, Any] = {
             "label": body.action,
             "label_by": self.principal.label,
