@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 from typing import Any, cast
 
-from sqlalchemy import Table, and_, bindparam, insert, select, update
+from sqlalchemy import Connection, Table, and_, bindparam, insert, select, update
 from sqlalchemy.orm import Session
 from sqlalchemy.orm.attributes import set_committed_value
 
@@ -66,9 +66,18 @@ _INSERT_KEY = insert(_KEYS)
 _KEY_COLUMNS = ("scope", "key", "method", "path", "request_hash", "status_code", "response")
 
 
+def _core_connection(session: Session) -> Connection:
+    # Core statements straight on the transaction's connection: through Session.execute
+    # each one would also pay for the ORM's execution machinery, which it does not use.
+    return session.connection()
+
+
 class DialogRepository:
     def __init__(self, session: Session) -> None:
         self.session = session
+
+    def _core(self) -> Connection:
+        return _core_connection(self.session)
 
     def get(self, dialog_id: int, *, lock: bool = False) -> Dialog | None:
         query = _DIALOG_FOR_UPDATE if lock else _DIALOG
@@ -93,15 +102,17 @@ class DialogRepository:
         times what SQLite needs to store it.
         """
         values = {name: getattr(turn, name) for name in _TURN_COLUMNS}
-        result = self.session.execute(_INSERT_TURN, values)
-        set_committed_value(turn, "id", result.inserted_primary_key[0])  # type: ignore[attr-defined]
+        result = self._core().execute(_INSERT_TURN, values)
+        inserted = result.inserted_primary_key
+        assert inserted is not None
+        set_committed_value(turn, "id", inserted[0])
         return turn
 
     def update_turn(self, turn: Turn, **values: Any) -> None:
         """Write ``values`` to the turn's row and mirror them on ``turn`` (left clean)."""
         statement = _turn_update_statement(frozenset(values))
         params = {f"new_{name}": value for name, value in values.items()}
-        self.session.execute(statement, {"turn_id": turn.id, **params})
+        self._core().execute(statement, {"turn_id": turn.id, **params})
         for name, value in values.items():
             set_committed_value(turn, name, value)
 
@@ -124,10 +135,10 @@ class DialogRepository:
         """Compare-and-set on the current turn: False if another request moved it first."""
         statement = _advance_statement(frozenset(values))
         params = {f"new_{name}": value for name, value in values.items()}
-        result = self.session.execute(
+        result = self._core().execute(
             statement, {"dialog_id": dialog_id, "from_turn": from_turn, **params}
         )
-        return bool(result.rowcount)  # type: ignore[attr-defined]
+        return bool(result.rowcount)
 
     def search(
         self,
@@ -165,4 +176,4 @@ class IdempotencyRepository:
         # A prebuilt Core INSERT: the ORM's flush of one row costs several times more.
         values = {name: getattr(record, name) for name in _KEY_COLUMNS}
         values["created_at"] = record.created_at or utcnow()
-        self.session.execute(_INSERT_KEY, values)
+        _core_connection(self.session).execute(_INSERT_KEY, values)
