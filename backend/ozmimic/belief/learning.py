@@ -5,10 +5,22 @@ batched with numpy across dialogs and run on the slice factorised into independe
 chains (see `ozmimic.belief.factored`). The observation model is clamped, so each
 turn's likelihood is computed once per fit.
 
-M-step: θ_new ∝ E[counts] + prior_strength · θ_old. The pseudo-counts keep rows the
-data never visit at their current (prior) value; because θ_new is a convex combination
-of the plain EM update and θ_old, the log-likelihood still never decreases (it is a
-generalised EM) and fixed points are maximum-likelihood points.
+Two priors for the M-step (`prior=`):
+
+- ``"current"`` (default): θ_new ∝ E[counts] + prior_strength · θ_old. The pseudo-counts
+  keep rows the data never visit at their current value; because θ_new is a convex
+  combination of the plain EM update and θ_old, the log-likelihood still never decreases
+  (a generalised EM) and fixed points are maximum-likelihood points. The prior moves
+  with the iterates, so after many iterations nothing of the starting model is left in
+  a row the data do visit, however rarely.
+- ``"anchored"``: a Dirichlet prior centred on a fixed model θ_A (the `anchor`, by
+  default the starting model): θ_new ∝ E[counts] + prior_strength · θ_A, i.e. MAP-EM for
+  the prior Π_rows Dir(prior_strength · θ_A + 1). Each row is a weighted average of what
+  the data say and θ_A, the data's weight its expected number of visits N:
+  (N θ_ML + s θ_A) / (N + s). Rows the data never visit stay at θ_A *exactly*, rows
+  seen a handful of times stay near it, rows seen hundreds of times follow the data.
+  The objective is the log-posterior (log-likelihood + Σ s θ_A log θ), which never
+  decreases; the log-likelihood alone may.
 """
 
 from __future__ import annotations
@@ -53,7 +65,9 @@ class ParameterLearner:
     (a new `DialogModel`, clamped CPDs bit-identical to the input's), the
     log-likelihood of the data under each accepted iterate in `log_likelihood_`
     (non-decreasing; the last entry is that of `model_`), `n_iter_` (E-steps run) and
-    `converged_` (relative change of the log-likelihood ≤ tol). Deterministic.
+    `converged_` (relative change of the objective ≤ tol), and `objective_`, what EM
+    maximises per accepted iterate: the log-likelihood, plus the log-prior under
+    ``prior="anchored"`` (non-decreasing). Deterministic.
 
     Convergence is accelerated with SQUAREM (Varadhan & Roland, Scand. J. Stat. 2008):
     from two EM steps r = θ1 − θ0, v = θ2 − θ1 − r it jumps to θ0 − 2αr + α²v and keeps
@@ -67,55 +81,79 @@ class ParameterLearner:
         tol: float = 1e-6,
         prior_strength: float = 1.0,
         accelerate: bool = True,
+        prior: str = "current",
     ) -> None:
         self.max_iter = max_iter
         self.tol = tol
         self.prior_strength = prior_strength
         self.accelerate = accelerate
+        self.prior = prior
 
-    def fit(self, dialogs: Sequence[DialogLike], model: DialogModel) -> ParameterLearner:
+    def fit(
+        self,
+        dialogs: Sequence[DialogLike],
+        model: DialogModel,
+        anchor: DialogModel | None = None,
+    ) -> ParameterLearner:
+        """EM from `model`; `anchor` centres the ``"anchored"`` prior (default: `model`)."""
         if self.max_iter < 0 or self.tol < 0 or self.prior_strength < 0:
             raise ValueError("max_iter, tol and prior_strength must be non-negative")
+        if self.prior not in PRIORS:
+            raise ValueError(f"prior must be one of {PRIORS}, not {self.prior!r}")
+        if anchor is not None and anchor.domain.name != model.domain.name:
+            raise ValueError("the anchor must be a model of the same domain")
         with threadpool_limits(limits=1, user_api="blas"):
             # the matrices are small: BLAS threads only add contention here
-            return self._fit(dialogs, model)
+            return self._fit(dialogs, model, anchor if anchor is not None else model)
 
-    def _fit(self, dialogs: Sequence[DialogLike], model: DialogModel) -> ParameterLearner:
+    def _fit(
+        self, dialogs: Sequence[DialogLike], model: DialogModel, anchor: DialogModel
+    ) -> ParameterLearner:
         factored = FactoredSlice(CompiledSlice(model))
         batch = FactoredBatch(factored, dialogs)  # clamped observation model: L_t fixed
         e_steps = 0
+        pseudo = (
+            {n: self.prior_strength * anchor.cpds[n] for n in model.learnable}
+            if self.prior == "anchored"
+            else None
+        )
 
-        def evaluate(candidate: DialogModel) -> tuple[float, dict[str, np.ndarray]]:
+        def evaluate(candidate: DialogModel) -> tuple[float, float, dict[str, np.ndarray]]:
             nonlocal e_steps
             e_steps += 1
-            return factored_expected_counts(factored, factored.transitions(candidate), batch)
+            ll, counts = factored_expected_counts(factored, factored.transitions(candidate), batch)
+            return ll, ll + _log_prior(candidate, pseudo), counts
 
         current = model
-        ll, counts = evaluate(current)
-        history = [ll]
+        ll, obj, counts = evaluate(current)
+        history, objective = [ll], [obj]
         converged = False
         while e_steps < self.max_iter + 1 and not converged:
-            step1 = current.with_cpds(self._maximise(current, counts))
-            ll1, counts1 = evaluate(step1)
-            converged = self._converged(ll, ll1)
+            step1 = current.with_cpds(self._maximise(current, counts, pseudo))
+            ll1, obj1, counts1 = evaluate(step1)
+            converged = self._converged(obj, obj1)
             history.append(ll1)
+            objective.append(obj1)
             if converged or not self.accelerate or e_steps >= self.max_iter + 1:
-                current, ll, counts = step1, ll1, counts1
+                current, ll, obj, counts = step1, ll1, obj1, counts1
                 continue
-            step2 = step1.with_cpds(self._maximise(step1, counts1))
+            step2 = step1.with_cpds(self._maximise(step1, counts1, pseudo))
             jump = _squarem_jump(current, step1, step2)
             accepted = False
             if jump is not None:
-                ll_jump, counts_jump = evaluate(jump)
-                if ll_jump >= ll1:
-                    current, ll, counts, accepted = jump, ll_jump, counts_jump, True
+                ll_jump, obj_jump, counts_jump = evaluate(jump)
+                if obj_jump >= obj1:
+                    current, ll, obj, counts = jump, ll_jump, obj_jump, counts_jump
+                    accepted = True
             if not accepted:
-                ll2, counts2 = evaluate(step2)
-                current, ll, counts = step2, ll2, counts2
-            converged = self._converged(ll1, ll)
+                ll2, obj2, counts2 = evaluate(step2)
+                current, ll, obj, counts = step2, ll2, obj2, counts2
+            converged = self._converged(obj1, obj)
             history.append(ll)
+            objective.append(obj)
         self.model_ = current
         self.log_likelihood_ = history
+        self.objective_ = objective
         self.n_iter_ = e_steps
         self.converged_ = converged
         return self
@@ -123,14 +161,36 @@ class ParameterLearner:
     def _converged(self, before: float, after: float) -> bool:
         return abs(after - before) <= self.tol * max(abs(after), 1e-300)
 
-    def _maximise(self, model: DialogModel, counts: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def _maximise(
+        self,
+        model: DialogModel,
+        counts: dict[str, np.ndarray],
+        pseudo: dict[str, np.ndarray] | None,
+    ) -> dict[str, np.ndarray]:
         updates = {}
         for name, expected in counts.items():
             old = model.cpds[name]
-            total = expected + self.prior_strength * old
+            total = expected + (self.prior_strength * old if pseudo is None else pseudo[name])
             sums = total.sum(axis=-1, keepdims=True)
             updates[name] = np.where(sums > 0, total / np.where(sums > 0, sums, 1.0), old)
         return updates
+
+
+PRIORS = ("current", "anchored")
+
+
+def _log_prior(model: DialogModel, pseudo: dict[str, np.ndarray] | None) -> float:
+    """Σ pseudo · log θ over the learnable CPDs (the Dirichlet log-density up to a
+    constant); 0 without an anchored prior. Entries without pseudo-counts add nothing."""
+    if pseudo is None:
+        return 0.0
+    total = 0.0
+    for name, alpha in pseudo.items():
+        theta = model.cpds[name]
+        mask = alpha > 0
+        with np.errstate(divide="ignore"):
+            total += float(np.sum(alpha[mask] * np.log(theta[mask])))
+    return total
 
 
 def _squarem_jump(start: DialogModel, step1: DialogModel, step2: DialogModel) -> DialogModel | None:

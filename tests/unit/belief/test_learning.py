@@ -236,3 +236,77 @@ def test_expected_counts_equal_smoothed_pgmpy_marginals(museum, model) -> None:
     for name in model.learnable:
         expected = smoothed[name]
         np.testing.assert_allclose(counts[name], expected, rtol=0, atol=1e-9, err_msg=name)
+
+
+# --- the anchored (MAP) prior ---------------------------------------------------------------
+def anchored(strength: float, **kwargs) -> ParameterLearner:
+    return ParameterLearner(prior="anchored", prior_strength=strength, **kwargs)
+
+
+def test_anchored_prior_keeps_unvisited_rows_at_the_anchor(truth, model) -> None:
+    # EM starts from `truth` but the prior is centred on the hand-crafted `model`: rows the
+    # data never visit (a = end) end at the anchor exactly, not at the starting point.
+    never_end = [a for a in model.domain.system_act_names if a != "end"]
+    sampled = sample_dialogs(
+        truth, 30, 15, seed=4, choose_act=lambda rng, t, prev: never_end[rng.integers(8)]
+    )
+    learned = anchored(10.0, max_iter=50).fit(records(sampled), truth, anchor=model).model_
+    end = 5
+    for name in model.learnable:
+        np.testing.assert_allclose(
+            learned.cpds[name][end], model.cpds[name][end], rtol=0, atol=1e-12
+        )
+    for name in model.clamped:  # the anchor's clamped CPDs play no part
+        assert learned.cpds[name].tobytes() == truth.cpds[name].tobytes()
+
+
+@pytest.mark.parametrize("accelerate", [True, False])
+def test_anchored_objective_never_decreases(training, model, accelerate) -> None:
+    data = with_soft_evidence(training[:40], seed=2)
+    learner = anchored(10.0, max_iter=40, tol=0, accelerate=accelerate).fit(data, model)
+    objective = np.array(learner.objective_)
+    assert len(objective) == len(learner.log_likelihood_) > 20
+    assert np.all(np.diff(objective) >= -1e-9 * np.abs(objective[1:]))
+    # the log-prior is ≤ 0, so the objective lies below the log-likelihood
+    assert np.all(objective <= np.array(learner.log_likelihood_) + 1e-9)
+
+
+def test_anchored_prior_of_strength_zero_is_maximum_likelihood(training, model) -> None:
+    data = records(training[:20])
+    ml = ParameterLearner(max_iter=30, prior_strength=0.0).fit(data, model)
+    map_ = anchored(0.0, max_iter=30).fit(data, model)
+    assert map_.model_ == ml.model_
+    assert map_.log_likelihood_ == ml.log_likelihood_ == map_.objective_
+
+
+def test_anchored_prior_shrinks_toward_the_anchor(training, truth, model) -> None:
+    # Stronger priors give estimates nearer the anchor; far more visits than pseudo-counts
+    # (the offers' answers, P(u_more | offer_more, ·)) still move toward the data.
+    data = records(training)
+    offer_more = 1
+
+    def distance(learned: DialogModel, reference: DialogModel) -> float:
+        return max(
+            float(np.abs(learned.cpds[n] - reference.cpds[n]).max()) for n in model.learnable
+        )
+
+    fits = {s: anchored(s, max_iter=200, tol=1e-8).fit(data, model).model_ for s in (1, 30, 1e6)}
+    assert distance(fits[1e6], model) < 1e-3
+    assert distance(fits[30], model) < distance(fits[1], model)
+    hand_row = model.cpds["u_more"][offer_more]
+    true_row = truth.cpds["u_more"][offer_more]
+    for strength in (1, 30):  # the data still move a well-visited row toward the truth
+        learned_row = fits[strength].cpds["u_more"][offer_more]
+        assert np.abs(learned_row - true_row).max() < np.abs(hand_row - true_row).max()
+
+
+def test_anchored_fit_is_deterministic(training, model) -> None:
+    data = records(training[:20])
+    a = anchored(10.0, max_iter=30).fit(data, model, anchor=model)
+    b = anchored(10.0, max_iter=30).fit(data, model)
+    assert a.objective_ == b.objective_ and a.model_ == b.model_
+
+
+def test_prior_is_checked(training, model) -> None:
+    with pytest.raises(ValueError, match="prior must be one of"):
+        ParameterLearner(prior="flat").fit(records(training[:2]), model)
