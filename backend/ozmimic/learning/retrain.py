@@ -38,7 +38,11 @@ class RetrainConfig:
     - `horizon`: use only the last H dialogs (None: all given).
     - `relabel`: a scripted teacher that labels the rebuilt beliefs (simulation only;
       recorded labels are kept when None).
-    - `em_*`: passed to `ParameterLearner`; `estimator`, `cv`, `candidates`,
+    - `em_*`: passed to `ParameterLearner`. By default θ is the MAP estimate under a
+      Dirichlet prior of `em_prior_strength` pseudo-counts per CPD row centred on
+      `em_anchor` (None: `base_model`), so rows the window rarely visits stay near the
+      anchor instead of swinging to 0 or 1 (docs/learning.md); ``em_prior="current"``
+      is the older, nearly maximum-likelihood EM. `estimator`, `cv`, `candidates`,
       `random_state`: passed to `ImitationPolicy`; `derived_features` adds the belief
       confidences and summary-act groups of `policy.features` to φ.
     - `augment`: given the new θ, extra labeled dialogs for the classifier only (e.g.
@@ -50,7 +54,9 @@ class RetrainConfig:
     horizon: int | None = None
     em_max_iter: int = 30
     em_tol: float = 1e-4
-    em_prior_strength: float = 1.0
+    em_prior: str = "anchored"
+    em_prior_strength: float = 10.0
+    em_anchor: DialogModel | None = field(default=None, repr=False)
     estimator: str = "auto"
     cv: int = 3
     candidates: tuple[str, ...] | None = None
@@ -108,8 +114,11 @@ def learn_model(
     # A LabeledDialog is a DialogRecord (acts, evidence) as far as EM is concerned.
     records = list(dialogs)
     learner = ParameterLearner(
-        max_iter=config.em_max_iter, tol=config.em_tol, prior_strength=config.em_prior_strength
-    ).fit(records, base_model)
+        max_iter=config.em_max_iter,
+        tol=config.em_tol,
+        prior_strength=config.em_prior_strength,
+        prior=config.em_prior,
+    ).fit(records, base_model, anchor=config.em_anchor)
     ll = [float(v) for v in learner.log_likelihood_]
     return learner.model_, {"em_iterations": len(ll), "em_log_likelihood": ll[-1] if ll else None}
 

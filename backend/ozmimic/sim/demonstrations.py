@@ -11,7 +11,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -82,13 +82,20 @@ def sample_teacher_dialogs(
     n: int,
     max_turns: int = 30,
     recognizer_mode: str | None = "nbest",
+    recognizer_options: Mapping[str, float] | None = None,
 ) -> list[LabeledDialog]:
     """Step 3: dialogs sampled from θ with the teacher choosing every act.
 
     With a `recognizer_mode`, sampled user actions are heard through a `Recognizer`
     (as the robot hears real users); None reports the sampled observations (hard).
+    `recognizer_options` override that recogniser's error rates (`Recognizer` fields,
+    e.g. ``missed_speech``), to visit the states of uncertain hearing more often.
     """
-    recognizer = None if recognizer_mode is None else Recognizer(rng, mode=recognizer_mode)
+    recognizer = (
+        None
+        if recognizer_mode is None
+        else Recognizer(rng, mode=recognizer_mode, **dict(recognizer_options or {}))
+    )
     env = ModelEnvironment(model, rng, recognizer)
     tracker = BeliefTracker(model)
     return [

@@ -81,11 +81,21 @@ class ExperimentConfig:
     oracle_dialogs: int = 80
     candidates: tuple[str, ...] = ("linear_svm", "random_forest")
     sampled_dialogs: int = 80  # per retraining, from θ_i, for the classifier only
+    # The recogniser of those sampled dialogs misses speech and hears speech in silence
+    # ~5x as often as the users' (None: the users' rates), so the classifier sees the
+    # beliefs of uncertain hearing, where the teacher's repair rule lives, often enough.
+    sampled_missed_speech: float | None = 0.25
+    sampled_false_alarm: float | None = 0.15
     keep_teacher_dataset: bool = True  # D_T joins the classifier's training data
     table_folds: int = 10
     recognizer_mode: str = "nbest"
     max_turns: int = 30
     em_max_iter: int = 30
+    # EM's prior: Dirichlet pseudo-counts, `em_prior_strength` per CPD row, centred on the
+    # domain file's hand-crafted θ ("hand_crafted") or on θ_0 ("base").
+    em_prior: str = "anchored"
+    em_prior_strength: float = 10.0
+    em_anchor: str = "hand_crafted"
     seed: int = 0
     n_jobs: int = 2
 
@@ -96,6 +106,13 @@ class ExperimentConfig:
         return RetrainConfig(
             learn_model=learn,
             em_max_iter=self.em_max_iter,
+            em_prior=self.em_prior,
+            em_prior_strength=self.em_prior_strength,
+            em_anchor=(
+                DialogModel.from_domain(load_domain("museum"))
+                if self.em_anchor == "hand_crafted"
+                else None
+            ),
             random_state=self.seed,
             candidates=self.candidates,
         )
@@ -230,6 +247,14 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
     )
     if config.sampled_dialogs or teacher_dataset:
         sampling_rng = np.random.default_rng([config.seed, TEACHER_NAMES.index(teacher_name), 3])
+        sampled_options = {
+            k: v
+            for k, v in (
+                ("missed_speech", config.sampled_missed_speech),
+                ("silence_false_alarm", config.sampled_false_alarm),
+            )
+            if v is not None
+        }
 
         def augment(model: DialogModel) -> list[LabeledDialog]:
             # D_T (re-filtered with θ_i and relabelled by `relabel`) keeps every act the
@@ -242,6 +267,7 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
                 config.sampled_dialogs,
                 config.max_turns,
                 config.recognizer_mode,
+                sampled_options,
             )
             return [*teacher_dataset, *sampled]
 

@@ -61,11 +61,18 @@ class ModelEnvironment:
     """Ancestral sampling of dialogs from θ; observations become hard `Evidence`."""
 
     def __init__(
-        self, model: DialogModel, rng: np.random.Generator, recognizer: Recognizer | None = None
+        self,
+        model: DialogModel,
+        rng: np.random.Generator,
+        recognizer: Recognizer | None = None,
+        mumble: float = MUMBLE,
     ) -> None:
+        if not 0.0 <= mumble <= 1.0:
+            raise ValueError("mumble must be a probability")
         self.model = model
         self.rng = rng
         self.recognizer = recognizer
+        self.mumble = mumble
         self.domain = model.domain
         self.order = _slice_order(model)
         self.action = self.domain.action_variable
@@ -117,7 +124,7 @@ class ModelEnvironment:
         u_quest = variables["u_quest"].states[current["u_quest"]]
         user_act = museum_user_act(u_more, u_quest, act)
         attentive = variables[ATTENTION].states[current[ATTENTION]] == "true"
-        clear = user_act == "silence" or self.rng.random() >= MUMBLE
+        clear = user_act == "silence" or self.rng.random() >= self.mumble
         heard = self.recognizer.observe(UserReaction(user_act, attentive, clear), act)
         # o_att was sampled through the observation model already: report it as is.
         return Evidence(user_act=heard.user_act, attention=attentive)
