@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from ozmimic.sim.experiment import ExperimentConfig, run_experiment
-from ozmimic.sim.report import passive_finding, write_report
+from ozmimic.sim.report import passive_finding, table3_check, write_report
 
 
 def main() -> None:
@@ -50,6 +50,15 @@ def main() -> None:
         a = finding["mean_after_horizon"]
         print(
             f"passive subset after the switch: static {a['static']:.2f}, dynamic {a['dynamic']:.2f}"
+        )
+    for c in table3_check(result):
+        if c["met"] is None:
+            continue
+        print(
+            f"Table 3 check, polite dynamic @{c['dialog']}: mean P/R "
+            f"{c['mean_precision']:.3f}/{c['mean_recall']:.3f} (paper "
+            f"{c['paper_mean_precision']:.3f}/{c['paper_mean_recall']:.3f}), "
+            f"{len(c['below_floor'])} act(s) below 0.9: {'met' if c['met'] else 'NOT met'}"
         )
     print(f"outputs in {out}")
     print(f"sum of job times {serial:.1f} s; parallel speed-up {serial / wall:.2f}x")

@@ -40,6 +40,58 @@ def paper_means() -> dict[int, tuple[float, float]]:
     return out
 
 
+# The issue's check on Table 3: at these dialogs every act that occurs has precision and
+# recall >= CHECK_FLOOR, and the mean over acts is at least the paper's column mean.
+CHECK_DIALOGS = (100, 300, 500)
+CHECK_FLOOR = 0.9
+
+
+def table3_check(
+    result: ExperimentResult, teacher: str = "polite", variant: str = "dynamic"
+) -> list[dict[str, Any]]:
+    """Whether Table 3 meets the check at each of `CHECK_DIALOGS`, and by how much.
+
+    One entry per checkpoint: ``met`` (None when the run has no table there), the means
+    over the acts that occur beside the paper's, and every act below the floor.
+    """
+    run = next(
+        (r for r in result.runs if r["teacher"] == teacher and r["variant"] == variant), None
+    )
+    reference = paper_means()
+    out: list[dict[str, Any]] = []
+    for dialog in CHECK_DIALOGS:
+        table = None if run is None else run["tables"].get(str(dialog))
+        entry: dict[str, Any] = {
+            "teacher": teacher,
+            "variant": variant,
+            "dialog": dialog,
+            "paper_mean_precision": reference[dialog][0],
+            "paper_mean_recall": reference[dialog][1],
+        }
+        if not table:
+            out.append({**entry, "met": None})
+            continue
+        cells = table["per_act"]
+        precision = float(np.mean([c["precision"] for c in cells.values()]))
+        recall = float(np.mean([c["recall"] for c in cells.values()]))
+        below = [
+            {"act": act, **c}
+            for act, c in cells.items()
+            if min(c["precision"], c["recall"]) < CHECK_FLOOR
+        ]
+        met = not below and precision >= reference[dialog][0] and recall >= reference[dialog][1]
+        out.append(
+            {
+                **entry,
+                "met": met,
+                "mean_precision": precision,
+                "mean_recall": recall,
+                "below_floor": below,
+            }
+        )
+    return out
+
+
 def table3_rows(result: ExperimentResult) -> list[dict[str, Any]]:
     """Rows teacher, variant, dialog, act, precision, recall, support."""
     rows = []
@@ -267,6 +319,7 @@ def write_report(result: ExperimentResult, out: Path) -> dict[str, Path]:
     plot_fig4(result, paths["fig4"])
     plot_fig5(result, paths["fig5"])
     finding = passive_finding(result)
+    check = table3_check(result)
     results = {
         "settings": result.settings(),
         "seed": result.config.seed,
@@ -285,6 +338,7 @@ def write_report(result: ExperimentResult, out: Path) -> dict[str, Path]:
             for p in r["timeline"]
         ],
         "passive_finding": finding,
+        "table3_check": check,
         "runs": result.runs,
         "demonstrations": {
             t: {
@@ -296,7 +350,7 @@ def write_report(result: ExperimentResult, out: Path) -> dict[str, Path]:
         },
     }
     paths["results"].write_text(json.dumps(results, indent=1, default=_json_default))
-    paths["report"].write_text(_report_markdown(result, finding))
+    paths["report"].write_text(_report_markdown(result, finding, check))
     return paths
 
 
@@ -308,7 +362,43 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
 
 
-def _report_markdown(result: ExperimentResult, finding: dict[str, Any] | None) -> str:
+def check_markdown(check: list[dict[str, Any]]) -> list[str]:
+    """The Table 3 check as Markdown lines: one row per checkpoint, met or not."""
+    if not check:
+        return []
+    first = check[0]
+    lines = [
+        f"## Table 3 check — {first['teacher']}, {first['variant']}",
+        "",
+        f"At each dialog: every act that occurs has precision and recall ≥ {CHECK_FLOOR}, "
+        "and the mean over the acts is at least the paper's mean for that column.",
+        "",
+        "| dialog | mean P/R (ours) | mean P/R (paper) | acts below "
+        f"{CHECK_FLOOR} (P/R, n) | met |",
+        "|---|---|---|---|---|",
+    ]
+    for c in check:
+        paper = f"{c['paper_mean_precision']:.3f}/{c['paper_mean_recall']:.3f}"
+        if c["met"] is None:
+            lines.append(f"| {c['dialog']} | - | {paper} | - | not measured |")
+            continue
+        below = ", ".join(
+            f"{b['act']} ({b['precision']:.2f}/{b['recall']:.2f}, {b['support']})"
+            for b in c["below_floor"]
+        )
+        lines.append(
+            f"| {c['dialog']} | {c['mean_precision']:.3f}/{c['mean_recall']:.3f} | {paper} | "
+            f"{below or 'none'} | {'**yes**' if c['met'] else '**no**'} |"
+        )
+    lines.append("")
+    return lines
+
+
+def _report_markdown(
+    result: ExperimentResult,
+    finding: dict[str, Any] | None,
+    check: list[dict[str, Any]] | None = None,
+) -> str:
     c = result.config
     parts = [
         "# Experiment: lifelong imitation learning (paper, section 5)",
@@ -326,6 +416,7 @@ def _report_markdown(result: ExperimentResult, finding: dict[str, Any] | None) -
         "does not occur in that dataset.",
         "",
     ]
+    parts += check_markdown(check or [])
     for teacher in c.teachers:
         for variant in ("dynamic", "static"):
             if variant not in c.variants:

@@ -10,8 +10,14 @@ import pytest
 from typer.testing import CliRunner
 
 from ozmimic.experiment_cli import app
-from ozmimic.sim.experiment import ExperimentConfig, run_experiment
-from ozmimic.sim.report import PAPER_TABLE3, paper_means, write_report
+from ozmimic.sim.experiment import ExperimentConfig, ExperimentResult, run_experiment
+from ozmimic.sim.report import (
+    PAPER_TABLE3,
+    check_markdown,
+    paper_means,
+    table3_check,
+    write_report,
+)
 
 SMALL = ExperimentConfig(
     teachers=("polite",),
@@ -126,3 +132,37 @@ def test_command_runs_and_writes(tmp_path: Path) -> None:
     )
     assert result.exit_code == 0, result.output
     assert (tmp_path / "table3.csv").exists() and (tmp_path / "fig5.png").exists()
+
+
+def fake_result(tables: dict[str, dict[str, tuple[float, float, int]]]) -> ExperimentResult:
+    per_act = {
+        dialog: {
+            "per_act": {
+                a: {"precision": p, "recall": r, "support": n} for a, (p, r, n) in acts.items()
+            }
+        }
+        for dialog, acts in tables.items()
+    }
+    run = {"teacher": "polite", "variant": "dynamic", "tables": per_act, "timeline": []}
+    return ExperimentResult(config=ExperimentConfig(), preparations={}, runs=[run])
+
+
+def test_table3_check_states_each_checkpoint() -> None:
+    perfect = {"present": (1.0, 1.0, 50), "end": (1.0, 1.0, 20)}
+    one_weak_act = {**perfect, "respond_on-topic": (0.83, 0.83, 6)}
+    low_mean = {"present": (0.99, 1.0, 50), "end": (0.97, 1.0, 20)}  # mean P 0.98 < 0.985
+    check = table3_check(fake_result({"100": perfect, "300": one_weak_act, "500": low_mean}))
+    assert [c["dialog"] for c in check] == [100, 300, 500]
+    assert [c["met"] for c in check] == [True, False, False]
+    assert [b["act"] for b in check[1]["below_floor"]] == ["respond_on-topic"]
+    assert check[2]["below_floor"] == [] and check[2]["mean_precision"] < 0.985
+    assert check[2]["paper_mean_precision"] == pytest.approx(paper_means()[500][0])
+    text = "\n".join(check_markdown(check))
+    assert text.count("**yes**") == 1 and text.count("**no**") == 2
+    assert "respond_on-topic (0.83/0.83, 6)" in text
+
+
+def test_table3_check_without_the_checkpoints(outputs: Path) -> None:
+    results = json.loads((outputs / "results.json").read_text())
+    assert [c["met"] for c in results["table3_check"]] == [None, None, None]
+    assert "## Table 3 check — polite, dynamic" in (outputs / "report.md").read_text()
