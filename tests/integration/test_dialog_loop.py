@@ -42,6 +42,33 @@ def test_wizard_dialog_runs_to_its_end_act_and_records_every_turn(api: Api) -> N
     assert all(t["suggestion"] is None for t in turns)
 
 
+def test_what_a_turn_does_not_have_yet_is_sql_null(api: Api) -> None:
+    """An open turn's observation and belief are NULL in the table, not the JSON text 'null'
+    (reviews and the retrain window select observed turns in SQL)."""
+    opened = api.robot.post("/api/v1/dialogs", json={"robot": "robot-1"}).json()
+    api.wizard.post(
+        f"/api/v1/dialogs/{opened['id']}/decisions",
+        json={"turn": 1, "action": "present", "speech_act": None},
+    )
+    engine = make_engine(api.database_url)
+    try:
+        with make_sessionmaker(engine)() as session:
+            unobserved = session.scalar(
+                select(func.count())
+                .select_from(Turn)
+                .where(
+                    Turn.dialog_id == opened["id"],
+                    Turn.observation.is_(None),
+                    Turn.belief_state.is_(None),
+                    Turn.marginals.is_(None),
+                    Turn.speech_act.is_(None),
+                )
+            )
+    finally:
+        engine.dispose()
+    assert unobserved == 1
+
+
 def test_next_action_is_204_until_the_wizard_decides(api: Api) -> None:
     dialog = api.robot.post("/api/v1/dialogs", json={"robot": "robot-1"}).json()
     assert dialog["turn"] == 1 and dialog["suggestion"] is None

@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 from typing import Any, cast
 
-from sqlalchemy import Connection, Table, and_, bindparam, insert, select, update
+from sqlalchemy import Connection, Table, and_, bindparam, insert, null, select, update
 from sqlalchemy.orm import Session
 from sqlalchemy.orm.attributes import set_committed_value
 
@@ -53,11 +53,14 @@ _TURN_COLUMNS = tuple(column.key for column in _TURNS.columns if column.key != "
 
 
 @functools.cache
-def _turn_update_statement(names: frozenset[str]) -> Any:
+def _turn_update_statement(names: frozenset[str], nulls: frozenset[str]) -> Any:
+    # SQL NULL for None, as the ORM would write: a bound None is JSON 'null' in a JSON column.
     return (
         update(_TURNS)
         .where(_TURNS.c.id == bindparam("turn_id"))
-        .values({name: bindparam(f"new_{name}") for name in sorted(names)})
+        .values(
+            {name: null() if name in nulls else bindparam(f"new_{name}") for name in sorted(names)}
+        )
     )
 
 
@@ -101,7 +104,11 @@ class DialogRepository:
         The turn loop writes every row itself: the ORM's flush of one row costs several
         times what SQLite needs to store it.
         """
-        values = {name: getattr(turn, name) for name in _TURN_COLUMNS}
+        # Unset columns are left out, so they are SQL NULL: a None bound to a JSON column
+        # would be stored as the JSON text 'null', which IS NOT NULL in queries.
+        values = {
+            name: value for name in _TURN_COLUMNS if (value := getattr(turn, name)) is not None
+        }
         result = self._core().execute(_INSERT_TURN, values)
         inserted = result.inserted_primary_key
         assert inserted is not None
@@ -110,8 +117,9 @@ class DialogRepository:
 
     def update_turn(self, turn: Turn, **values: Any) -> None:
         """Write ``values`` to the turn's row and mirror them on ``turn`` (left clean)."""
-        statement = _turn_update_statement(frozenset(values))
-        params = {f"new_{name}": value for name, value in values.items()}
+        nulls = frozenset(name for name, value in values.items() if value is None)
+        statement = _turn_update_statement(frozenset(values), nulls)
+        params = {f"new_{name}": value for name, value in values.items() if value is not None}
         self._core().execute(statement, {"turn_id": turn.id, **params})
         for name, value in values.items():
             set_committed_value(turn, name, value)
