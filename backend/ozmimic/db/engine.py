@@ -3,10 +3,12 @@ PostgreSQL a pool."""
 
 from __future__ import annotations
 
+import json
 import threading
 from pathlib import Path
 from typing import Any
 
+import orjson
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import OperationalError
@@ -22,9 +24,26 @@ def _prepare_sqlite_file(url: str) -> None:
         Path(database).parent.mkdir(parents=True, exist_ok=True)
 
 
+_ORJSON_OPTIONS = orjson.OPT_NON_STR_KEYS | orjson.OPT_SERIALIZE_NUMPY
+
+
+def json_dumps(value: Any) -> str:
+    """JSON columns' serializer: orjson, several times faster than the standard library on
+    the beliefs, marginals and suggestions every turn stores. What orjson refuses (integers
+    beyond 64 bits, lone surrogates a client may send in metadata) goes through ``json``,
+    so nothing is refused that was stored before. NaN is stored as null. Reading stays with
+    ``json.loads``, which reads back exactly what either wrote (orjson would turn integers
+    beyond 64 bits into floats)."""
+    try:
+        return orjson.dumps(value, option=_ORJSON_OPTIONS).decode()
+    except orjson.JSONEncodeError:
+        return json.dumps(value)
+
+
 def make_engine(url: str, *, background_checkpoints: bool = False, **kwargs: Any) -> Engine:
     """``background_checkpoints``: SQLite commits never checkpoint the WAL; the caller runs a
     ``WalCheckpointer`` (the serving process does)."""
+    kwargs.setdefault("json_serializer", json_dumps)
     if url.startswith("sqlite"):
         _prepare_sqlite_file(url)
         # SQLite connections are cheap; enough of them that requests never queue for one.
