@@ -26,7 +26,7 @@ from ozmimic.settings import Settings
 
 log = logging.getLogger("ozmimic.retraining")
 
-CHILD_NICENESS = 10
+CHILD_NICENESS = 19
 
 _child_runner: RetrainRunner | None = None
 
@@ -34,9 +34,13 @@ _child_runner: RetrainRunner | None = None
 def _child_init(settings: Settings) -> None:
     """Runs once in the retrain process: lower its priority, build engine and domain."""
     global _child_runner
-    # Not permitted in some containers; the lower priority is an optimisation only.
+    # Not permitted in some containers; the lower priority is an optimisation only. On Linux
+    # SCHED_IDLE: the retrain gets a core only when no turn wants it (it still takes well
+    # under its 2 s budget on a busy machine).
     with contextlib.suppress(OSError):
         os.nice(CHILD_NICENESS)
+    with contextlib.suppress(OSError, AttributeError):
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     # Heavy imports now, so the first retrain does not pay for them.
     import ozmimic.learning.retrain  # noqa: F401
     from ozmimic.db.engine import make_engine
