@@ -21,7 +21,6 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from ozmimic.retraining.job import Candidate, RetrainJob, RetrainOutcome, RetrainRunner
-from ozmimic.retraining.lock import RetrainLock
 from ozmimic.settings import Settings
 
 log = logging.getLogger("ozmimic.retraining")
@@ -118,16 +117,7 @@ class RetrainExecutor:
         runner = self._runner
         if self.mode == "thread":
             return self._guarded(lambda: runner.run(job))
-        lock = RetrainLock(runner.engine)
-        if not lock.acquire():
-            return RetrainOutcome("skipped", "another retrain is running")
-        try:
-            prepared = self._prepare_in_child(job)
-            if isinstance(prepared, RetrainOutcome):
-                return prepared
-            return self._guarded(lambda: runner.store(job, prepared))
-        finally:
-            lock.release()
+        return self._guarded(lambda: runner.run(job, prepare=self._prepare_in_child))
 
     def _prepare_in_child(self, job: RetrainJob) -> Candidate | RetrainOutcome:
         with self._lock:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -124,13 +125,18 @@ class RetrainRunner:
         self.sessionmaker: sessionmaker[Session] = make_sessionmaker(engine)
         self.read_sessionmaker: sessionmaker[Session] = make_sessionmaker(engine, readonly=True)
 
-    def run(self, job: RetrainJob) -> RetrainOutcome:
-        """The whole retrain in this process, under the retrain lock."""
+    def run(
+        self,
+        job: RetrainJob,
+        prepare: Callable[[RetrainJob], Candidate | RetrainOutcome] | None = None,
+    ) -> RetrainOutcome:
+        """The whole retrain under the retrain lock, stored from this process; ``prepare``
+        (default ``self.prepare``) may compute the candidate elsewhere (a retrain process)."""
         lock = RetrainLock(self.engine)
         if not lock.acquire():
             return RetrainOutcome("skipped", "another retrain is running")
         try:
-            prepared = self.prepare(job)
+            prepared = (prepare or self.prepare)(job)
             return prepared if isinstance(prepared, RetrainOutcome) else self.store(job, prepared)
         finally:
             lock.release()
