@@ -122,7 +122,30 @@ def fit_random_forest(
     return ForestModel(tuple(_compile_tree(t, n_classes, ones) for t in forest.estimators_))
 
 
+# Histogram gradient boosting's settings. Its leaf values are Newton steps, -G/(H + λ):
+# with λ = 0 (scikit-learn's default) a leaf holding a few examples of an act the model
+# gives probability ~0 has H ≈ 0 and a value in the hundreds or thousands, and the
+# logits diverge. That happens here: acts with fewer examples than a leaf's minimum (20)
+# share leaves with others, the first step overshoots, and the next ones explode; on
+# the experiment's datasets training accuracy fell to ~0.6 after 40 iterations. λ = 1
+# (XGBoost's default) bounds every step and training accuracy is 1.0.
+HGB_SETTINGS: dict[str, float] = {
+    "learning_rate": 0.2,
+    "max_leaf_nodes": 15,
+    "l2_regularization": 1.0,
+}
+
+
+def hist_gradient_boosting(random_state: int, max_iter: int = 40) -> HistGradientBoostingClassifier:
+    """The unfitted scikit-learn estimator `fit_gradient_boosting` uses."""
+    return HistGradientBoostingClassifier(
+        max_iter=max_iter, early_stopping=False, random_state=random_state, **HGB_SETTINGS
+    )
+
+
 def _compile_hgb_predictor(nodes: np.ndarray) -> Tree:
+    # Numerical splits only (φ has no categorical features); `x <= num_threshold` goes
+    # left, as in scikit-learn's predictor. Missing values are not handled: φ is finite.
     leaf = nodes["is_leaf"].astype(bool)
     return Tree(
         left=np.where(leaf, -1, nodes["left"].astype(np.int64)),
@@ -133,27 +156,28 @@ def _compile_hgb_predictor(nodes: np.ndarray) -> Tree:
     )
 
 
+def compile_hist_gradient_boosting(hgb: HistGradientBoostingClassifier) -> BoostedTreesModel:
+    """A fitted `HistGradientBoostingClassifier` as plain arrays (same probabilities)."""
+    if any(p.nodes["is_categorical"].any() for stage in hgb._predictors for p in stage):
+        raise ValueError("categorical splits are not supported")
+    stages = tuple(
+        tuple(_compile_hgb_predictor(p.nodes) for p in stage) for stage in hgb._predictors
+    )
+    baseline = np.asarray(hgb._baseline_prediction, dtype=np.float64).ravel()
+    return BoostedTreesModel(baseline=baseline, stages=stages)
+
+
 def fit_gradient_boosting(
     X: Array, y: IntArray, n_classes: int, random_state: int, max_iter: int = 40
 ) -> CompiledModel:
     """Histogram gradient boosting (small: it is the costliest candidate)."""
     if np.unique(y).size == 1:
         return fit_linear_svm(X, y, n_classes, random_state)
-    hgb = HistGradientBoostingClassifier(
-        max_iter=max_iter,
-        learning_rate=0.2,
-        max_leaf_nodes=15,
-        early_stopping=False,
-        random_state=random_state,
-    )
+    hgb = hist_gradient_boosting(random_state, max_iter)
     # OpenMP threads only contend on small data (and spin badly on a busy machine).
     with threadpool_limits(limits=1, user_api="openmp"):
         hgb.fit(X, y)
-    stages = tuple(
-        tuple(_compile_hgb_predictor(p.nodes) for p in stage) for stage in hgb._predictors
-    )
-    baseline = np.asarray(hgb._baseline_prediction, dtype=np.float64).ravel()
-    return BoostedTreesModel(baseline=baseline, stages=stages)
+    return compile_hist_gradient_boosting(hgb)
 
 
 FITTERS: dict[str, Fitter] = {
@@ -164,8 +188,8 @@ FITTERS: dict[str, Fitter] = {
 }
 
 # What `estimator="auto"` chooses between by cross-validation. Gradient boosting is
-# available by name but left out of the default grid: on this problem it matches the
-# tree's accuracy at ~50x the training time (see docs/learning.md).
+# available by name but left out of the default grid: it costs ~0.5 s per fit on a
+# window's ~6000 turns, against a few milliseconds for the tree (see docs/learning.md).
 AUTO_CANDIDATES: tuple[str, ...] = ("linear_svm", "decision_tree")
 
 

@@ -44,18 +44,55 @@ def test_saved_state_is_plain_json() -> None:
     assert "pickle" not in text and d["model"]["kind"] in ("linear", "tree")
 
 
-def test_compiled_boosting_matches_scikit_learn() -> None:
-    from sklearn.ensemble import HistGradientBoostingClassifier
+def rare_act_threshold_data(n: int = 1500, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Five acts by thresholds on single features, one of them rare (~1%: fewer examples
+    than a boosting leaf's minimum of 20), as the teachers' ask_repeat is in a window."""
+    rng = np.random.default_rng(seed)
+    X = rng.random((n, 4))
+    y = np.full(n, 3, dtype=np.int64)
+    y[X[:, 1] < 0.3] = 1
+    y[X[:, 2] > 0.5] = 2
+    y[X[:, 0] > 0.8] = 0
+    y[X[:, 3] > 0.99] = 4
+    return X, y
+
+
+@pytest.mark.parametrize("n_classes", [2, 5])
+def test_compiled_boosting_equals_the_fitted_scikit_learn_model(n_classes: int) -> None:
     from threadpoolctl import threadpool_limits
 
-    X, y = threshold_data(300)
-    policy = ImitationPolicy(estimator="gradient_boosting").fit(X, y)
-    _, y_idx = np.unique(y, return_inverse=True)
+    from ozmimic.policy.estimators import (
+        compile_hist_gradient_boosting,
+        hist_gradient_boosting,
+    )
+
+    X, y = rare_act_threshold_data()
+    if n_classes == 2:
+        y = (y == 2).astype(np.int64)
     with threadpool_limits(limits=1, user_api="openmp"):
-        reference = HistGradientBoostingClassifier(
-            max_iter=40, learning_rate=0.2, max_leaf_nodes=15, early_stopping=False, random_state=0
-        ).fit(X, y_idx)
-    assert np.allclose(policy.predict_proba(X), reference.predict_proba(X), atol=1e-12)
+        hgb = hist_gradient_boosting(random_state=0).fit(X, y)
+    model = compile_hist_gradient_boosting(hgb)
+    X_new, _ = rare_act_threshold_data(500, seed=1)
+    for data in (X, X_new):
+        proba = model.predict_proba(data)
+        assert proba.shape == (data.shape[0], n_classes)
+        assert np.allclose(proba, hgb.predict_proba(data), rtol=0, atol=1e-12)
+        assert np.array_equal(proba.argmax(axis=1), hgb.predict(data))
+
+
+def test_gradient_boosting_fits_thresholds_with_a_rare_act() -> None:
+    # Unregularised Newton leaf values (-G/H with H ~ 0 for the rare act's examples)
+    # made the logits diverge here: training accuracy 0.6-0.85 instead of 1.
+    from ozmimic.policy.estimators import fit_gradient_boosting
+
+    for seed in range(3):
+        X, y = rare_act_threshold_data(seed=seed)
+        model = fit_gradient_boosting(X, y, 5, random_state=0)
+        proba = model.predict_proba(X)
+        assert np.mean(proba.argmax(axis=1) == y) > 0.99
+        assert np.abs(model.raw(X)).max() < 50.0
+        X_new, y_new = rare_act_threshold_data(1000, seed=seed + 10)
+        assert np.mean(model.predict_proba(X_new).argmax(axis=1) == y_new) > 0.95
 
 
 def test_auto_prefers_the_tree_on_threshold_rules_and_imitates_well() -> None:
