@@ -5,10 +5,15 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import func, select, update
+from sqlalchemy import bindparam, func, select, update
 from sqlalchemy.orm import Session
 
 from ozmimic.models import ApiToken, AuditEntry, User, WebSession
+
+# Built once: every robot's token is looked up again every few seconds (the bearer cache's
+# refresh), and building the statement costs about what running it does.
+_TOKEN_BY_DIGEST = select(ApiToken).where(ApiToken.token_hash == bindparam("digest"))
+_WEB_SESSION_BY_DIGEST = select(WebSession).where(WebSession.token_hash == bindparam("digest"))
 
 
 class UserRepository:
@@ -42,7 +47,7 @@ class TokenRepository:
         self.session = session
 
     def by_digest(self, digest: str) -> ApiToken | None:
-        return self.session.scalar(select(ApiToken).where(ApiToken.token_hash == digest))
+        return self.session.scalar(_TOKEN_BY_DIGEST, {"digest": digest})
 
     def by_id(self, token_id: int) -> ApiToken | None:
         return self.session.get(ApiToken, token_id)
@@ -66,7 +71,7 @@ class WebSessionRepository:
         self.session = session
 
     def by_digest(self, digest: str) -> WebSession | None:
-        return self.session.scalar(select(WebSession).where(WebSession.token_hash == digest))
+        return self.session.scalar(_WEB_SESSION_BY_DIGEST, {"digest": digest})
 
     def add(self, web_session: WebSession) -> WebSession:
         self.session.add(web_session)

@@ -10,9 +10,8 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from ozmimic.auth.principal import Principal
-from ozmimic.dialogs.repository import IdempotencyRepository
+from ozmimic.dialogs.repository import IdempotencyRepository, StoredAnswer
 from ozmimic.errors import InvalidInput
-from ozmimic.models import IdempotencyKey
 
 MAX_KEY_LENGTH = 200
 
@@ -32,11 +31,19 @@ class IdempotentRequest:
         canonical = json.dumps([self.method, self.path, self.body], sort_keys=True, default=str)
         return hashlib.sha256(canonical.encode()).hexdigest()
 
+    @property
+    def lookup(self) -> tuple[str, str] | None:
+        """(scope, key) to read a stored answer with, or None without a key."""
+        return None if self.key is None else (self.principal.scope, self.key)
+
     def replay(self, session: Session) -> tuple[int, dict[str, Any]] | None:
         """The stored (status, body) of an earlier identical request with this key."""
         if self.key is None:
             return None
-        record = IdempotencyRepository(session).find(self.principal.scope, self.key)
+        return self.replay_of(IdempotencyRepository(session).find(self.principal.scope, self.key))
+
+    def replay_of(self, record: StoredAnswer | None) -> tuple[int, dict[str, Any]] | None:
+        """``record``: what was stored for this key (read with the request's other rows)."""
         if record is None:
             return None
         if record.request_hash != self.digest:
@@ -50,15 +57,13 @@ class IdempotentRequest:
         if self.key is None:
             return
         IdempotencyRepository(session).add(
-            IdempotencyKey(
-                scope=self.principal.scope,
-                key=self.key,
-                method=self.method,
-                path=self.path,
-                request_hash=self.digest,
-                status_code=status_code,
-                response=response,
-            )
+            scope=self.principal.scope,
+            key=self.key,
+            method=self.method,
+            path=self.path,
+            request_hash=self.digest,
+            status_code=status_code,
+            response=response,
         )
 
 

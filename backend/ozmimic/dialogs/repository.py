@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass, fields
+from datetime import datetime
 from typing import Any, cast
 
 from sqlalchemy import Connection, Table, and_, bindparam, insert, null, select, update
 from sqlalchemy.orm import Session
-from sqlalchemy.orm.attributes import set_committed_value
 
-from ozmimic.db.base import utcnow
+from ozmimic.db.base import aware, utcnow
 from ozmimic.models import Dialog, IdempotencyKey, Turn
 
 # Built once: every turn runs these, and building a statement costs more than running it.
@@ -17,19 +18,127 @@ _DIALOG = select(Dialog).where(Dialog.id == bindparam("dialog_id"))
 # PostgreSQL: serialise writers of one dialog. SQLite: BEGIN IMMEDIATE already did.
 _DIALOG_FOR_UPDATE = _DIALOG.with_for_update()
 _TURN = select(Turn).where(Turn.dialog_id == bindparam("dialog_id"), Turn.turn == bindparam("turn"))
-# The dialog and its current turn in one round trip (the turn loop needs both every time).
-_DIALOG_AND_CURRENT = (
-    select(Dialog, Turn)
-    .outerjoin(Turn, and_(Turn.dialog_id == Dialog.id, Turn.turn == Dialog.current_turn))
-    .where(Dialog.id == bindparam("dialog_id"))
-)
-_DIALOG_AND_CURRENT_FOR_UPDATE = _DIALOG_AND_CURRENT.with_for_update(of=Dialog)
 _IDEMPOTENCY_KEY = select(IdempotencyKey).where(
     IdempotencyKey.scope == bindparam("scope"), IdempotencyKey.key == bindparam("key")
 )
 
 
 _DIALOGS = cast(Table, Dialog.__table__)
+_TURNS = cast(Table, Turn.__table__)
+_KEYS = cast(Table, IdempotencyKey.__table__)
+
+
+@dataclass(slots=True)
+class LoopDialog:
+    """The columns of a dialog that the turn loop reads (not an ORM instance: building
+    one, with its identity map entry and attribute state, costs more than the query)."""
+
+    id: int
+    robot: str
+    mode: str
+    beta: float
+    status: str
+    current_turn: int
+    seed: int
+    belief: dict[str, Any] | None = None  # read only for observations
+
+
+@dataclass(slots=True)
+class LoopTurn:
+    """The columns of the current turn that deciding and observing read."""
+
+    id: int
+    turn: int
+    opened_at: datetime
+    teacher_turn: bool | None
+    act: str | None
+    summary_act: int | None
+    speech_act: str | None
+    source: str | None
+    confidence: float | None
+    decided_by: str | None
+    label: str | None
+    suggestion: dict[str, Any] | None = None  # known when the turn is opened, never read
+
+    @classmethod
+    def opened(
+        cls,
+        number: int,
+        opened_at: datetime,
+        teacher_turn: bool,
+        suggestion: dict[str, Any] | None,
+    ) -> LoopTurn:
+        """A turn just opened (its id is set once inserted), undecided."""
+        return cls(
+            0, number, opened_at, teacher_turn, None, None, None, None, None, None, None, suggestion
+        )
+
+    def apply(self, values: dict[str, Any]) -> None:
+        """Mirror the written ``values`` that this view holds."""
+        for name, value in values.items():
+            if name in _LOOP_TURN_FIELDS:
+                setattr(self, name, value)
+
+
+@dataclass(frozen=True, slots=True)
+class StoredAnswer:
+    """What an earlier request with the same Idempotency-Key was answered."""
+
+    request_hash: str
+    status_code: int
+    response: dict[str, Any]
+
+
+@dataclass(slots=True)
+class TurnLoopState:
+    dialog: LoopDialog
+    turn: LoopTurn | None
+    answer: StoredAnswer | None
+
+
+_LOOP_DIALOG_COLUMNS = [f.name for f in fields(LoopDialog) if f.name != "belief"]
+_LOOP_TURN_COLUMNS = [f.name for f in fields(LoopTurn) if f.name != "suggestion"]
+_ANSWER_COLUMNS = [f.name for f in fields(StoredAnswer)]
+_LOOP_TURN_FIELDS = frozenset(_LOOP_TURN_COLUMNS)
+
+
+@functools.cache
+def _loop_state_statement(lock: bool, belief: bool, answer: bool) -> Any:
+    """The dialog, its current turn and (optionally) the stored answer for the request's
+    idempotency key, in one Core query: the turn loop needs all three every time."""
+    columns: list[Any] = [_DIALOGS.c[name] for name in _LOOP_DIALOG_COLUMNS]
+    columns += [_TURNS.c[name].label(f"turn_{name}") for name in _LOOP_TURN_COLUMNS]
+    joined = _DIALOGS.outerjoin(
+        _TURNS, and_(_TURNS.c.dialog_id == _DIALOGS.c.id, _TURNS.c.turn == _DIALOGS.c.current_turn)
+    )
+    if answer:
+        columns += [_KEYS.c[name].label(f"key_{name}") for name in _ANSWER_COLUMNS]
+        joined = joined.outerjoin(
+            _KEYS, and_(_KEYS.c.scope == bindparam("scope"), _KEYS.c.key == bindparam("key"))
+        )
+    if belief:
+        columns.append(_DIALOGS.c.belief)
+    statement = select(*columns).select_from(joined).where(_DIALOGS.c.id == bindparam("dialog_id"))
+    # PostgreSQL: serialise writers of one dialog. SQLite: BEGIN IMMEDIATE already did.
+    return statement.with_for_update(of=_DIALOGS) if lock else statement
+
+
+def _loop_state(row: Any, belief: bool, answer: bool) -> TurnLoopState:
+    n_dialog, n_turn = len(_LOOP_DIALOG_COLUMNS), len(_LOOP_TURN_COLUMNS)
+    dialog = LoopDialog(*row[:n_dialog])
+    if belief:
+        dialog.belief = row[-1]
+    turn_values = row[n_dialog : n_dialog + n_turn]
+    turn = None
+    if turn_values[0] is not None:
+        turn = LoopTurn(*turn_values)
+        turn.opened_at = aware(turn.opened_at)
+    stored = None
+    if answer:
+        answer_values = row[n_dialog + n_turn : n_dialog + n_turn + len(_ANSWER_COLUMNS)]
+        if answer_values[0] is not None:
+            stored = StoredAnswer(*answer_values)
+    return TurnLoopState(dialog, turn, stored)
 
 
 @functools.cache
@@ -47,7 +156,6 @@ def _advance_statement(names: frozenset[str]) -> Any:
     )
 
 
-_TURNS = cast(Table, Turn.__table__)
 _INSERT_TURN = insert(_TURNS)
 _TURN_COLUMNS = tuple(column.key for column in _TURNS.columns if column.key != "id")
 
@@ -64,9 +172,7 @@ def _turn_update_statement(names: frozenset[str], nulls: frozenset[str]) -> Any:
     )
 
 
-_KEYS = cast(Table, IdempotencyKey.__table__)
 _INSERT_KEY = insert(_KEYS)
-_KEY_COLUMNS = ("scope", "key", "method", "path", "request_hash", "status_code", "response")
 
 
 def _core_connection(session: Session) -> Connection:
@@ -86,43 +192,48 @@ class DialogRepository:
         query = _DIALOG_FOR_UPDATE if lock else _DIALOG
         return self.session.scalar(query, {"dialog_id": dialog_id})
 
-    def get_with_current_turn(
-        self, dialog_id: int, *, lock: bool = False
-    ) -> tuple[Dialog, Turn | None] | None:
-        query = _DIALOG_AND_CURRENT_FOR_UPDATE if lock else _DIALOG_AND_CURRENT
-        row = self.session.execute(query, {"dialog_id": dialog_id}).first()
-        return None if row is None else (row[0], row[1])
+    def turn_loop_state(
+        self,
+        dialog_id: int,
+        *,
+        lock: bool = False,
+        belief: bool = False,
+        idempotency: tuple[str, str] | None = None,
+    ) -> TurnLoopState | None:
+        """The dialog and its current turn; ``idempotency`` (scope, key) also reads the
+        answer stored for that key, ``belief`` the dialog's belief state."""
+        statement = _loop_state_statement(lock, belief, idempotency is not None)
+        params: dict[str, Any] = {"dialog_id": dialog_id}
+        if idempotency is not None:
+            params["scope"], params["key"] = idempotency
+        row = self._core().execute(statement, params).first()
+        return None if row is None else _loop_state(row, belief, idempotency is not None)
 
     def add(self, dialog: Dialog) -> Dialog:
         self.session.add(dialog)
         self.session.flush()
         return dialog
 
-    def add_turn(self, turn: Turn) -> Turn:
-        """Insert a new turn with a prebuilt Core INSERT; the object stays out of the session.
+    def add_turn(self, row: dict[str, Any]) -> int:
+        """Insert a turn (column values) with a prebuilt Core INSERT; returns its id.
 
         The turn loop writes every row itself: the ORM's flush of one row costs several
         times what SQLite needs to store it.
         """
-        # Unset columns are left out, so they are SQL NULL: a None bound to a JSON column
+        # None values are left out, so they are SQL NULL: a None bound to a JSON column
         # would be stored as the JSON text 'null', which IS NOT NULL in queries.
-        values = {
-            name: value for name in _TURN_COLUMNS if (value := getattr(turn, name)) is not None
-        }
-        result = self._core().execute(_INSERT_TURN, values)
-        inserted = result.inserted_primary_key
+        values = {name: value for name, value in row.items() if value is not None}
+        inserted = self._core().execute(_INSERT_TURN, values).inserted_primary_key
         assert inserted is not None
-        set_committed_value(turn, "id", inserted[0])
-        return turn
+        return int(inserted[0])
 
-    def update_turn(self, turn: Turn, **values: Any) -> None:
-        """Write ``values`` to the turn's row and mirror them on ``turn`` (left clean)."""
+    def update_turn(self, turn: LoopTurn, **values: Any) -> None:
+        """Write ``values`` to the turn's row and mirror on ``turn`` those it holds."""
         nulls = frozenset(name for name, value in values.items() if value is None)
         statement = _turn_update_statement(frozenset(values), nulls)
         params = {f"new_{name}": value for name, value in values.items() if value is not None}
         self._core().execute(statement, {"turn_id": turn.id, **params})
-        for name, value in values.items():
-            set_committed_value(turn, name, value)
+        turn.apply(values)
 
     def turn(self, dialog_id: int, turn: int) -> Turn | None:
         return self.session.scalar(_TURN, {"dialog_id": dialog_id, "turn": turn})
@@ -177,11 +288,32 @@ class IdempotencyRepository:
     def __init__(self, session: Session) -> None:
         self.session = session
 
-    def find(self, scope: str, key: str) -> IdempotencyKey | None:
-        return self.session.scalar(_IDEMPOTENCY_KEY, {"scope": scope, "key": key})
+    def find(self, scope: str, key: str) -> StoredAnswer | None:
+        record = self.session.scalar(_IDEMPOTENCY_KEY, {"scope": scope, "key": key})
+        if record is None:
+            return None
+        return StoredAnswer(record.request_hash, record.status_code, record.response)
 
-    def add(self, record: IdempotencyKey) -> None:
+    def add(
+        self,
+        *,
+        scope: str,
+        key: str,
+        method: str,
+        path: str,
+        request_hash: str,
+        status_code: int,
+        response: dict[str, Any],
+    ) -> None:
         # A prebuilt Core INSERT: the ORM's flush of one row costs several times more.
-        values = {name: getattr(record, name) for name in _KEY_COLUMNS}
-        values["created_at"] = record.created_at or utcnow()
+        values = {
+            "scope": scope,
+            "key": key,
+            "method": method,
+            "path": path,
+            "request_hash": request_hash,
+            "status_code": status_code,
+            "response": response,
+            "created_at": utcnow(),
+        }
         _core_connection(self.session).execute(_INSERT_KEY, values)

@@ -12,13 +12,17 @@ from typing import Any
 
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
-from sqlalchemy.orm.attributes import set_committed_value
 
 from ozmimic.auth.principal import Principal
 from ozmimic.db.base import aware, utcnow
 from ozmimic.db.session import on_commit
 from ozmimic.dialogs.idempotency import IdempotentRequest
-from ozmimic.dialogs.repository import DialogRepository
+from ozmimic.dialogs.repository import (
+    DialogRepository,
+    LoopDialog,
+    LoopTurn,
+    TurnLoopState,
+)
 from ozmimic.dialogs.schemas import (
     DecisionIn,
     DecisionResult,
@@ -44,7 +48,7 @@ def marginals_json(marginals: dict[str, Any]) -> dict[str, dict[str, float]]:
     return {var: {str(k): float(p) for k, p in dist.items()} for var, dist in marginals.items()}
 
 
-def dialog_out(dialog: Dialog, current: Turn | None) -> DialogOut:
+def dialog_out(dialog: Dialog, suggestion: dict[str, Any] | None) -> DialogOut:
     return DialogOut(
         id=dialog.id,
         robot=dialog.robot,
@@ -55,7 +59,7 @@ def dialog_out(dialog: Dialog, current: Turn | None) -> DialogOut:
         status=dialog.status,
         turn=dialog.current_turn,
         belief=dialog.marginals,
-        suggestion=current.suggestion if current is not None else None,
+        suggestion=suggestion,
         model_version_id=dialog.model_version_id,
         created_by=dialog.created_by,
         created_at=dialog.created_at,
@@ -81,7 +85,7 @@ class DialogService:
         self.dialogs = DialogRepository(session)
 
     # ---- access -------------------------------------------------------------------------
-    def _check_robot_access(self, dialog: Dialog) -> None:
+    def _check_robot_access(self, dialog: Dialog | LoopDialog) -> None:
         if self.principal.role == "robot" and dialog.robot != self.principal.robot:
             raise Forbidden(f"this robot token may not act on dialog {dialog.id}")
 
@@ -92,20 +96,31 @@ class DialogService:
         self._check_robot_access(dialog)
         return dialog
 
-    def _load_with_current_turn(
-        self, dialog_id: int, *, lock: bool = False
-    ) -> tuple[Dialog, Turn | None]:
-        loaded = self.dialogs.get_with_current_turn(dialog_id, lock=lock)
+    def _load_turn_loop(
+        self,
+        dialog_id: int,
+        *,
+        lock: bool = False,
+        belief: bool = False,
+        request: IdempotentRequest | None = None,
+    ) -> TurnLoopState:
+        """The dialog and its current turn (and the answer stored for ``request``'s key)."""
+        loaded = self.dialogs.turn_loop_state(
+            dialog_id,
+            lock=lock,
+            belief=belief,
+            idempotency=request.lookup if request is not None else None,
+        )
         if loaded is None:
             raise NotFound(f"no dialog with id {dialog_id}", field="dialog_id")
-        self._check_robot_access(loaded[0])
+        self._check_robot_access(loaded.dialog)
         return loaded
 
-    def _open_only(self, dialog: Dialog) -> None:
+    def _open_only(self, dialog: Dialog | LoopDialog) -> None:
         if dialog.status != "open":
             raise Conflict(f"dialog {dialog.id} has ended", field="dialog_id", status="ended")
 
-    def _current_turn(self, dialog: Dialog, turn: int, current: Turn | None) -> Turn:
+    def _current_turn(self, dialog: LoopDialog, turn: int, current: LoopTurn | None) -> LoopTurn:
         """``current``: the row of the dialog's current turn, loaded with the dialog."""
         if turn != dialog.current_turn:
             raise Conflict(
@@ -170,39 +185,43 @@ class DialogService:
             lambda: bus.publish("dialog.opened", dialog_id, 1, robot, dialog=opened),
         )
         first = self._open_turn(dialog, 1, posterior, loaded)
-        out = dialog_out(dialog, first)
+        out = dialog_out(dialog, first.suggestion)
         opened.update(out.model_dump(mode="json"))
         request.remember(self.session, 201, out.model_dump(mode="json"))
         return 201, out
 
-    def _open_turn(self, dialog: Dialog, number: int, posterior: Any, loaded: LoadedModel) -> Turn:
+    def _open_turn(
+        self, dialog: Dialog | LoopDialog, number: int, posterior: Any, loaded: LoadedModel
+    ) -> LoopTurn:
         """Make turn `number` current; a policy turn is decided at once."""
         suggestion = loaded.suggest(posterior.features)
-        turn = Turn(
-            dialog_id=dialog.id,
-            turn=number,
-            opened_at=utcnow(),
-            model_version_id=loaded.version_id,
-            features=[float(x) for x in posterior.features],
-            suggestion=suggestion,
-            excluded=False,
-        )
+        opened_at = utcnow()
+        row: dict[str, Any] = {
+            "dialog_id": dialog.id,
+            "turn": number,
+            "opened_at": opened_at,
+            "model_version_id": loaded.version_id,
+            "features": [float(x) for x in posterior.features],
+            "suggestion": suggestion,
+            "excluded": False,
+        }
         if dialog.mode == "dagger":
             # Seeded by dialog and turn so the draw is reproducible and stored with the turn.
-            turn.beta_coin = random.Random(f"{dialog.seed}:{number}").random()
-            turn.teacher_turn = suggestion is None or turn.beta_coin < dialog.beta
+            row["beta_coin"] = coin = random.Random(f"{dialog.seed}:{number}").random()
+            teacher_turn = suggestion is None or coin < dialog.beta
         else:
             # autonomous falls back to the wizard only if the active version lost its policy.
-            turn.teacher_turn = dialog.mode == "wizard" or suggestion is None
-        if not turn.teacher_turn and suggestion is not None:
+            teacher_turn = dialog.mode == "wizard" or suggestion is None
+        row["teacher_turn"] = teacher_turn
+        turn = LoopTurn.opened(number, opened_at, teacher_turn, suggestion)
+        if not teacher_turn and suggestion is not None:
             policy = f"policy:v{loaded.version_id}"
-            for name, value in self._decision(
-                turn, suggestion["action"], None, "policy", policy
-            ).items():
-                setattr(turn, name, value)
-            turn.confidence = suggestion["confidence"]
+            decision = self._decision(turn, suggestion["action"], None, "policy", policy)
+            decision["confidence"] = suggestion["confidence"]
+            row.update(decision)
+            turn.apply(decision)
         try:
-            self.dialogs.add_turn(turn)
+            turn.id = self.dialogs.add_turn(row)
         except IntegrityError as error:
             raise Conflict(
                 f"turn {number} of dialog {dialog.id} was opened concurrently; retry",
@@ -212,7 +231,7 @@ class DialogService:
         return turn
 
     def _decision(
-        self, turn: Turn, act: str, speech_act: str | None, source: str, decided_by: str
+        self, turn: LoopTurn, act: str, speech_act: str | None, source: str, decided_by: str
     ) -> dict[str, Any]:
         """The columns that record the act of ``turn``."""
         now = utcnow()
@@ -226,7 +245,7 @@ class DialogService:
             "decision_latency_ms": (now - aware(turn.opened_at)).total_seconds() * 1000.0,
         }
 
-    def _announce_turn(self, dialog: Dialog, turn: Turn) -> None:
+    def _announce_turn(self, dialog: Dialog | LoopDialog, turn: LoopTurn) -> None:
         bus, waiters = self.runtime.bus, self.runtime.waiters
         dialog_id, robot, number = dialog.id, dialog.robot, turn.turn
         suggestion, teacher_turn = turn.suggestion, turn.teacher_turn
@@ -250,7 +269,7 @@ class DialogService:
         on_commit(self.session, publish)
 
     @staticmethod
-    def _decision_payload(turn: Turn) -> dict[str, Any]:
+    def _decision_payload(turn: LoopTurn) -> dict[str, Any]:
         return {
             "action": turn.act,
             "summary_act": turn.summary_act,
@@ -263,7 +282,7 @@ class DialogService:
         }
 
     # ---- robot side --------------------------------------------------------------------------
-    def _next_action_of(self, turn: Turn) -> NextAction:
+    def _next_action_of(self, turn: LoopTurn) -> NextAction:
         assert turn.act is not None
         return NextAction(
             turn=turn.turn,
@@ -275,7 +294,8 @@ class DialogService:
         )
 
     def next_action(self, dialog_id: int) -> NextAction | None:
-        dialog, turn = self._load_with_current_turn(dialog_id)
+        loaded = self._load_turn_loop(dialog_id)
+        dialog, turn = loaded.dialog, loaded.turn
         self._open_only(dialog)
         if turn is None or turn.act is None:
             return None
@@ -317,8 +337,9 @@ class DialogService:
     ) -> ObservationResult:
         from ozmimic.belief import BeliefState, ImpossibleEvidenceError
 
-        dialog, current = self._load_with_current_turn(dialog_id, lock=True)
-        replay = request.replay(self.session)
+        loaded_state = self._load_turn_loop(dialog_id, lock=True, belief=True, request=request)
+        dialog, current = loaded_state.dialog, loaded_state.turn
+        replay = request.replay_of(loaded_state.answer)
         if replay is not None:
             return ObservationResult.model_validate(replay[1])
         evidence = self._evidence(body)
@@ -331,6 +352,7 @@ class DialogService:
                 current_turn=dialog.current_turn,
             )
         loaded = self.runtime.models.current(self.session)
+        assert dialog.belief is not None  # read with belief=True
         state = BeliefState.from_dict(dialog.belief)
         try:
             state, posterior = loaded.tracker.update(state, act=turn.act, evidence=evidence)
@@ -340,9 +362,10 @@ class DialogService:
             ) from error
         marginals = marginals_json(posterior.marginals)
         belief = state.to_dict()
+        observation = body.model_dump(mode="json", exclude={"turn"}, exclude_none=True)
         self.dialogs.update_turn(
             turn,
-            observation=body.model_dump(mode="json", exclude={"turn"}, exclude_none=True),
+            observation=observation,
             observed_at=utcnow(),
             belief_state=belief,
             marginals=marginals,
@@ -358,10 +381,7 @@ class DialogService:
                 f"turn {body.turn} was observed concurrently; fetch the dialog and retry",
                 field="turn",
             )
-        # The row now holds `values`; mirror them without another SELECT or UPDATE.
-        for name, value in values.items():
-            set_committed_value(dialog, name, value)
-        self._announce_observation(dialog, turn, marginals, done)
+        self._announce_observation(dialog, turn.turn, observation, marginals, done)
         suggestion = None
         if not done:
             next_turn = self._open_turn(dialog, body.turn + 1, posterior, loaded)
@@ -377,10 +397,15 @@ class DialogService:
         return result
 
     def _announce_observation(
-        self, dialog: Dialog, turn: Turn, marginals: dict[str, Any], done: bool
+        self,
+        dialog: LoopDialog,
+        number: int,
+        observation: dict[str, Any],
+        marginals: dict[str, Any],
+        done: bool,
     ) -> None:
         bus, waiters = self.runtime.bus, self.runtime.waiters
-        dialog_id, robot, number, observation = dialog.id, dialog.robot, turn.turn, turn.observation
+        dialog_id, robot = dialog.id, dialog.robot
 
         def publish() -> None:
             bus.publish(
@@ -403,8 +428,9 @@ class DialogService:
         self, dialog_id: int, body: DecisionIn, request: IdempotentRequest
     ) -> DecisionResult:
         self._check_act(body.action, "action")
-        dialog, current = self._load_with_current_turn(dialog_id, lock=True)
-        replay = request.replay(self.session)
+        loaded = self._load_turn_loop(dialog_id, lock=True, request=request)
+        dialog, current = loaded.dialog, loaded.turn
+        replay = request.replay_of(loaded.answer)
         if replay is not None:
             return DecisionResult.model_validate(replay[1])
         self._open_only(dialog)
@@ -517,7 +543,7 @@ class DialogService:
         if dialog.mode == "wizard":
             dialog.beta = 1.0
         self.session.flush()
-        return dialog_out(dialog, self.dialogs.turn(dialog.id, dialog.current_turn))
+        return dialog_out(dialog, self._suggestion_of_current(dialog))
 
     def end(self, dialog_id: int, reason: str | None) -> DialogOut:
         dialog = self._load(dialog_id, lock=True)
@@ -534,7 +560,11 @@ class DialogService:
                 waiters.notify(dialog_id)
 
             on_commit(self.session, publish)
-        return dialog_out(dialog, self.dialogs.turn(dialog.id, dialog.current_turn))
+        return dialog_out(dialog, self._suggestion_of_current(dialog))
+
+    def _suggestion_of_current(self, dialog: Dialog) -> dict[str, Any] | None:
+        current = self.dialogs.turn(dialog.id, dialog.current_turn)
+        return current.suggestion if current is not None else None
 
     # ---- reading -----------------------------------------------------------------------------
     def detail(self, dialog_id: int) -> DialogDetail:
@@ -542,7 +572,8 @@ class DialogService:
         turns = self.dialogs.turns(dialog.id)
         current = next((t for t in turns if t.turn == dialog.current_turn), None)
         return DialogDetail(
-            **dialog_out(dialog, current).model_dump(), turns=[turn_out(t) for t in turns]
+            **dialog_out(dialog, current.suggestion if current is not None else None).model_dump(),
+            turns=[turn_out(t) for t in turns],
         )
 
     def list(
