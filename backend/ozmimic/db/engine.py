@@ -49,6 +49,10 @@ def make_engine(url: str, *, background_checkpoints: bool = False, **kwargs: Any
         # SQLite connections are cheap; enough of them that requests never queue for one.
         kwargs.setdefault("pool_size", 20)
         kwargs.setdefault("max_overflow", 80)
+        # Last in, first out: the writer gets back the connection it just committed on,
+        # whose page cache is still valid; in rotation, every connection would find the
+        # others' writes in the WAL and read its pages again.
+        kwargs.setdefault("pool_use_lifo", True)
         engine = create_engine(
             url,
             connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000},
