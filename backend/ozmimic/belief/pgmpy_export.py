@@ -93,7 +93,7 @@ def write_bif(model: DialogModel, path: str | Path) -> None:
     """Write `two_slice_network(model)` as BIF (pgmpy's `BIFReader` reads it back)."""
     from pgmpy.readwrite import BIFWriter
 
-    BIFWriter(two_slice_network(model)).write_bif(str(path))
+    BIFWriter(two_slice_network(model)).write(str(path))
 
 
 class PgmpySliceOracle:

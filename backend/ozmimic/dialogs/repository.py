@@ -157,6 +157,9 @@ def _advance_statement(names: frozenset[str]) -> Any:
 
 
 _INSERT_TURN = insert(_TURNS)
+_INSERT_DIALOG = insert(_DIALOGS)
+# The ORM attribute `meta` is the column "metadata" (a name SQLAlchemy reserves).
+_DIALOG_COLUMN_OF = {attr.key: attr.columns[0].key for attr in Dialog.__mapper__.column_attrs}
 _TURN_COLUMNS = tuple(column.key for column in _TURNS.columns if column.key != "id")
 
 
@@ -209,10 +212,12 @@ class DialogRepository:
         row = self._core().execute(statement, params).first()
         return None if row is None else _loop_state(row, belief, idempotency is not None)
 
-    def add(self, dialog: Dialog) -> Dialog:
-        self.session.add(dialog)
-        self.session.flush()
-        return dialog
+    def insert(self, row: dict[str, Any]) -> int:
+        """Insert a dialog (attribute values) with a prebuilt Core INSERT; returns its id."""
+        values = {_DIALOG_COLUMN_OF[name]: value for name, value in row.items()}
+        inserted = self._core().execute(_INSERT_DIALOG, values).inserted_primary_key
+        assert inserted is not None
+        return int(inserted[0])
 
     def add_turn(self, row: dict[str, Any]) -> int:
         """Insert a turn (column values) with a prebuilt Core INSERT; returns its id.

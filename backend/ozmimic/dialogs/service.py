@@ -161,31 +161,52 @@ class DialogService:
             beta = 1.0
         state = loaded.tracker.initial_state()
         posterior = loaded.tracker.posterior(state)
-        dialog = self.dialogs.add(
-            Dialog(
-                robot=body.robot,
-                mode=body.mode,
-                beta=beta,
-                exhibit=body.exhibit,
-                meta=body.metadata,
-                status="open",
-                current_turn=1,
-                belief=state.to_dict(),
-                marginals=marginals_json(posterior.marginals),
-                seed=secrets.randbits(31) if body.seed is None else body.seed,
-                model_version_id=loaded.version_id,
-                created_by=self.principal.label,
-            )
+        marginals = marginals_json(posterior.marginals)
+        row: dict[str, Any] = {
+            "robot": body.robot,
+            "mode": body.mode,
+            "beta": beta,
+            "exhibit": body.exhibit,
+            "meta": body.metadata,
+            "status": "open",
+            "current_turn": 1,
+            "belief": state.to_dict(),
+            "marginals": marginals,
+            "seed": secrets.randbits(31) if body.seed is None else body.seed,
+            "model_version_id": loaded.version_id,
+            "created_by": self.principal.label,
+            "created_at": utcnow(),
+            "excluded": False,
+        }
+        dialog_id = self.dialogs.insert(row)
+        dialog = LoopDialog(
+            dialog_id, body.robot, body.mode, beta, "open", 1, row["seed"], row["belief"]
         )
         # Registered first so that consoles hear of the dialog before its first suggestion.
         opened: dict[str, Any] = {}
-        bus, dialog_id, robot = self.runtime.bus, dialog.id, dialog.robot
+        bus, robot = self.runtime.bus, body.robot
         on_commit(
             self.session,
             lambda: bus.publish("dialog.opened", dialog_id, 1, robot, dialog=opened),
         )
         first = self._open_turn(dialog, 1, posterior, loaded)
-        out = dialog_out(dialog, first.suggestion)
+        out = DialogOut(
+            id=dialog_id,
+            robot=body.robot,
+            mode=body.mode,
+            beta=beta,
+            exhibit=body.exhibit,
+            metadata=body.metadata,
+            status="open",
+            turn=1,
+            belief=marginals,
+            suggestion=first.suggestion,
+            model_version_id=loaded.version_id,
+            created_by=self.principal.label,
+            created_at=row["created_at"],
+            ended_at=None,
+            end_reason=None,
+        )
         opened.update(out.model_dump(mode="json"))
         request.remember(self.session, 201, out.model_dump(mode="json"))
         return 201, out
