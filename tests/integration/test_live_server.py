@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import httpx
@@ -180,3 +181,39 @@ def test_a_version_activated_by_another_process_is_used_on_the_next_turn(
             "/api/v1/dialogs", json={"robot": creds.robot_name}, headers=_headers(creds.robot_token)
         ).json()
         assert dialog["model_version_id"] == 2
+
+
+def test_simultaneous_retries_with_one_key_all_get_the_original_answer(
+    live_server_factory: Any, backend: str
+) -> None:
+    """A robot whose first request timed out may retry while the first is still running:
+    every copy waits for the first and answers what it stored; the turn is stored once."""
+    server = live_server_factory(backend)
+    creds = server.credentials
+    robot, wizard = _headers(creds.robot_token), _headers(creds.wizard_token)
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        dialog = client.post("/api/v1/dialogs", json={"robot": creds.robot_name}, headers=robot)
+        url = f"/api/v1/dialogs/{dialog.json()['id']}"
+        decided = client.post(
+            f"{url}/decisions", json={"turn": 1, "action": "present"}, headers=wizard
+        )
+        assert decided.status_code == 200, decided.text
+    copies = 8
+    barrier = threading.Barrier(copies)
+    body = {"turn": 1, "user_act": [{"act": "silence", "p": 0.7}, {"act": "affirm", "p": 0.3}]}
+
+    def send(_: int) -> httpx.Response:
+        with httpx.Client(base_url=server.url, timeout=30) as client:
+            barrier.wait()
+            return client.post(
+                f"{url}/observations", json=body, headers={**robot, "Idempotency-Key": "k-1"}
+            )
+
+    with ThreadPoolExecutor(copies) as pool:
+        answers = list(pool.map(send, range(copies)))
+    assert [a.status_code for a in answers] == [200] * copies, [a.text for a in answers]
+    assert all(a.json() == answers[0].json() for a in answers)
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        stored = client.get(url, headers=wizard).json()
+    assert stored["turn"] == 2
+    assert [t["turn"] for t in stored["turns"]] == [1, 2]

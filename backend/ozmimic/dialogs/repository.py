@@ -103,7 +103,7 @@ _LOOP_TURN_FIELDS = frozenset(_LOOP_TURN_COLUMNS)
 
 
 @functools.cache
-def _loop_state_statement(lock: bool, belief: bool, answer: bool) -> Any:
+def _loop_state_statement(belief: bool, answer: bool) -> Any:
     """The dialog, its current turn and (optionally) the stored answer for the request's
     idempotency key, in one Core query: the turn loop needs all three every time."""
     columns: list[Any] = [_DIALOGS.c[name] for name in _LOOP_DIALOG_COLUMNS]
@@ -118,9 +118,16 @@ def _loop_state_statement(lock: bool, belief: bool, answer: bool) -> Any:
         )
     if belief:
         columns.append(_DIALOGS.c.belief)
-    statement = select(*columns).select_from(joined).where(_DIALOGS.c.id == bindparam("dialog_id"))
-    # PostgreSQL: serialise writers of one dialog. SQLite: BEGIN IMMEDIATE already did.
-    return statement.with_for_update(of=_DIALOGS) if lock else statement
+    return select(*columns).select_from(joined).where(_DIALOGS.c.id == bindparam("dialog_id"))
+
+
+# PostgreSQL: serialise writers of one dialog (SQLite: BEGIN IMMEDIATE already did). A
+# statement of its own, before the read: a read that waited for the lock sees only the
+# locked row as it is now, and the other tables as they were when it started, so it would
+# miss the idempotency record that the request it waited for has just committed.
+_LOCK_DIALOG = (
+    select(_DIALOGS.c.id).where(_DIALOGS.c.id == bindparam("dialog_id")).with_for_update()
+)
 
 
 def _loop_state(row: Any, belief: bool, answer: bool) -> TurnLoopState:
@@ -205,11 +212,15 @@ class DialogRepository:
     ) -> TurnLoopState | None:
         """The dialog and its current turn; ``idempotency`` (scope, key) also reads the
         answer stored for that key, ``belief`` the dialog's belief state."""
-        statement = _loop_state_statement(lock, belief, idempotency is not None)
+        connection = self._core()
         params: dict[str, Any] = {"dialog_id": dialog_id}
+        locking = lock and connection.dialect.name != "sqlite"
+        if locking and connection.execute(_LOCK_DIALOG, params).first() is None:
+            return None
         if idempotency is not None:
             params["scope"], params["key"] = idempotency
-        row = self._core().execute(statement, params).first()
+        statement = _loop_state_statement(belief, idempotency is not None)
+        row = connection.execute(statement, params).first()
         return None if row is None else _loop_state(row, belief, idempotency is not None)
 
     def insert(self, row: dict[str, Any]) -> int:
