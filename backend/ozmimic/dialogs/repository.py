@@ -58,7 +58,7 @@ class LoopTurn:
     confidence: float | None
     decided_by: str | None
     label: str | None
-    suggestion: dict[str, Any] | None = None  # known when the turn is opened, never read
+    suggestion: dict[str, Any] | None = None  # set on opening; the loop's read leaves it out
 
     @classmethod
     def opened(
