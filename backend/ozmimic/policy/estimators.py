@@ -189,7 +189,8 @@ FITTERS: dict[str, Fitter] = {
 
 # What `estimator="auto"` chooses between by cross-validation. Gradient boosting is
 # available by name but left out of the default grid: it costs ~0.5 s per fit on a
-# window's ~6000 turns, against a few milliseconds for the tree (see docs/learning.md).
+# window's ~4000 turns (the tree ~0.07 s), and as a candidate in the experiment it did
+# not meet the Table 3 check more often (docs/learning.md).
 AUTO_CANDIDATES: tuple[str, ...] = ("linear_svm", "decision_tree")
 
 
