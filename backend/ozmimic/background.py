@@ -25,8 +25,10 @@ WAKING_EVENTS = frozenset({"decision", "dialog.ended", "observation"})
 
 
 def build_executor(runtime: Runtime) -> RetrainExecutor:
-    runner = RetrainRunner(runtime.settings, runtime.engine, runtime.domain)
-    return RetrainExecutor(runtime.settings, runner, on_activated=runtime.models.mark_stale)
+    runner = RetrainRunner(
+        runtime.settings, runtime.engine, runtime.domain, on_activated=runtime.models.mark_stale
+    )
+    return RetrainExecutor(runtime.settings, runner)
 
 
 class BackgroundServices:

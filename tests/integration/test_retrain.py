@@ -73,6 +73,25 @@ def test_retrain_stores_an_activated_version_with_window_metrics_and_timings(
     assert version.dagger_beta == runtime.settings.beta_initial
 
 
+def test_the_model_cache_is_told_as_the_activation_commits(runtime: Runtime) -> None:
+    """Told in the committing transaction's thread, once the version is active, before the
+    run returns: a turn that sees the new version listed must not get the old one."""
+    record_dialogs(runtime.settings.database_url, simulated_dialogs(30, seed=1))
+    seen: list[int] = []
+    runner = RetrainRunner(
+        runtime.settings,
+        runtime.engine,
+        runtime.domain,
+        on_activated=lambda: seen.append(active_id(runtime)),
+    )
+    outcome = runner.run(RetrainJob(trigger="test"))
+    assert outcome.status == "activated", outcome.reason
+    assert seen == [outcome.version_id]
+    stored_only = runner.run(RetrainJob(trigger="test", activate=False))
+    assert stored_only.status == "stored", stored_only.reason
+    assert seen == [outcome.version_id]
+
+
 def test_horizon_bounds_the_window_to_the_last_h_ended_dialogs(runtime: Runtime) -> None:
     url = runtime.settings.database_url
     ids = record_dialogs(url, simulated_dialogs(50, seed=2))

@@ -15,7 +15,6 @@ import multiprocessing
 import os
 import threading
 import time
-from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -66,12 +65,8 @@ class RetrainExecutor:
         self,
         settings: Settings,
         runner: RetrainRunner,
-        on_activated: Callable[[], None] | None = None,
     ) -> None:
         self.settings = settings
-        # Told when a retrain run here activated its version (the serving process's
-        # model cache then reads the pointer again on the next turn).
-        self.on_activated = on_activated
         self.mode = settings.retrain_executor
         self._runner = runner
         self._pool: ProcessPoolExecutor | None = None
@@ -107,8 +102,6 @@ class RetrainExecutor:
         outcome = self._run(job)
         if outcome.status != "skipped":
             observe_retrain(time.perf_counter() - started, outcome.status)
-        if outcome.status == "activated" and self.on_activated is not None:
-            self.on_activated()
         return outcome
 
     def _run(self, job: RetrainJob) -> RetrainOutcome:

@@ -21,7 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from sqlalchemy import Engine
+from sqlalchemy import Engine, event
 from sqlalchemy.orm import Session, sessionmaker
 
 from ozmimic.auth.repository import AuditRepository
@@ -116,12 +116,21 @@ class _Read:
 class RetrainRunner:
     """Runs retrain jobs against one database (in this process or a retrain process)."""
 
-    def __init__(self, settings: Settings, engine: Engine, domain: Domain) -> None:
+    def __init__(
+        self,
+        settings: Settings,
+        engine: Engine,
+        domain: Domain,
+        on_activated: Callable[[], None] | None = None,
+    ) -> None:
         from ozmimic.db.engine import make_sessionmaker
 
         self.settings = settings
         self.engine = engine
         self.domain = domain
+        # Told the moment a version stored here is committed as active (the serving
+        # process's model cache then reads the pointer again on its next turn).
+        self.on_activated = on_activated
         self.sessionmaker: sessionmaker[Session] = make_sessionmaker(engine)
         self.read_sessionmaker: sessionmaker[Session] = make_sessionmaker(engine, readonly=True)
 
@@ -316,6 +325,11 @@ class RetrainRunner:
             if activate:
                 versions.set_active(version.id, job.actor)
                 audit.record(job.actor, "model.activate", f"model:{version.id}", previous=current)
+                if self.on_activated is not None:
+                    # In the committing thread, before anything else can run a turn: a
+                    # turn that sees the new version listed must not get the old one.
+                    callback = self.on_activated
+                    event.listen(session, "after_commit", lambda _: callback(), once=True)
             timings["write_seconds"] = time.perf_counter() - write_started
             timings["total_seconds"] = candidate.prepare_seconds + timings["write_seconds"]
             version.timings = timings
