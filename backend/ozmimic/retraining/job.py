@@ -21,10 +21,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from sqlalchemy import Engine, event
+from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
 from ozmimic.auth.repository import AuditRepository
+from ozmimic.db.session import on_commit
 from ozmimic.domain import Domain
 from ozmimic.models import ModelVersion
 from ozmimic.models_registry.repository import ModelVersionRepository
@@ -328,8 +329,7 @@ class RetrainRunner:
                 if self.on_activated is not None:
                     # In the committing thread, before anything else can run a turn: a
                     # turn that sees the new version listed must not get the old one.
-                    callback = self.on_activated
-                    event.listen(session, "after_commit", lambda _: callback(), once=True)
+                    on_commit(session, self.on_activated)
             timings["write_seconds"] = time.perf_counter() - write_started
             timings["total_seconds"] = candidate.prepare_seconds + timings["write_seconds"]
             version.timings = timings
