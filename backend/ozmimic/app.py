@@ -148,11 +148,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def api_docs(_: CurrentPrincipal) -> HTMLResponse:
         return get_swagger_ui_html(openapi_url="/openapi.json", title="ozmimic API")
 
+    # The turn loop's router first: a request is matched against the routes in this order,
+    # and robots send most of the requests.
     for router in (
+        dialogs_router,
         ops_router,
         auth_router,
         domain_router,
-        dialogs_router,
         models_router,
         events_router,
         review_router,

@@ -185,10 +185,20 @@ def _turn_update_statement(names: frozenset[str], nulls: frozenset[str]) -> Any:
 _INSERT_KEY = insert(_KEYS)
 
 
+_CORE_CONNECTION = "ozmimic_core_connection"
+
+
 def _core_connection(session: Session) -> Connection:
     # Core statements straight on the transaction's connection: through Session.execute
     # each one would also pay for the ORM's execution machinery, which it does not use.
-    return session.connection()
+    # Kept for the transaction: Session.connection() walks the session's transaction
+    # machinery on every call, which cost a turn's writer more than two of its statements.
+    cached: Connection | None = session.info.get(_CORE_CONNECTION)
+    if cached is not None and not cached.closed and cached.in_transaction():
+        return cached
+    connection = session.connection()
+    session.info[_CORE_CONNECTION] = connection
+    return connection
 
 
 class DialogRepository:

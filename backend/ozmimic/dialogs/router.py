@@ -54,7 +54,10 @@ DialogId = Annotated[int, Path(ge=1, le=2**31 - 1)]
 def _idempotent(
     request: Request, principal: Principal, key: str | None, body: dict[str, Any]
 ) -> IdempotentRequest:
-    return IdempotentRequest(principal, check_key(key), request.method, request.url.path, body)
+    # The scope's path, not request.url.path: building the URL object parses the Host header
+    # and re-splits the URL, on every write of the turn loop.
+    path: str = request.scope["path"]
+    return IdempotentRequest(principal, check_key(key), request.method, path, body)
 
 
 @router.post("", operation_id="createDialog", response_model=DialogOut, status_code=201)
