@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import random
 import secrets
+from types import SimpleNamespace
 from typing import Any
 
 from sqlalchemy.exc import IntegrityError
@@ -48,7 +49,7 @@ def marginals_json(marginals: dict[str, Any]) -> dict[str, dict[str, float]]:
     return {var: {str(k): float(p) for k, p in dist.items()} for var, dist in marginals.items()}
 
 
-def dialog_out(dialog: Dialog, suggestion: dict[str, Any] | None) -> DialogOut:
+def dialog_out(dialog: Dialog | SimpleNamespace, suggestion: dict[str, Any] | None) -> DialogOut:
     return DialogOut(
         id=dialog.id,
         robot=dialog.robot,
@@ -190,23 +191,9 @@ class DialogService:
             lambda: bus.publish("dialog.opened", dialog_id, 1, robot, dialog=opened),
         )
         first = self._open_turn(dialog, 1, posterior, loaded)
-        out = DialogOut(
-            id=dialog_id,
-            robot=body.robot,
-            mode=body.mode,
-            beta=beta,
-            exhibit=body.exhibit,
-            metadata=body.metadata,
-            status="open",
-            turn=1,
-            belief=marginals,
-            suggestion=first.suggestion,
-            model_version_id=loaded.version_id,
-            created_by=self.principal.label,
-            created_at=row["created_at"],
-            ended_at=None,
-            end_reason=None,
-        )
+        # The row as inserted, plus what the database fills in, read like the ORM's Dialog.
+        inserted = SimpleNamespace(id=dialog_id, ended_at=None, end_reason=None, **row)
+        out = dialog_out(inserted, first.suggestion)
         opened.update(out.model_dump(mode="json"))
         request.remember(self.session, 201, out.model_dump(mode="json"))
         return 201, out
