@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, Request
@@ -31,7 +30,6 @@ class Runtime:
     bus: EventBus
     waiters: DialogWaiters
     login_limiter: LoginRateLimiter
-    retrain_lock: threading.Lock = field(default_factory=threading.Lock)
 
 
 async def get_runtime(request: Request) -> Runtime:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 
 import pytest
@@ -117,4 +118,6 @@ def test_dashboard_draws_the_lifetime_charts_and_table_3(page: Page, recorded: L
     expect(page.locator("[data-card=accuracy] input")).to_have_value("gt:demo")
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "workbench-dashboard.png"), full_page=True)
-    shutil.copyfile(ARTIFACTS / "workbench-dashboard.png", ROOT / "docs" / "workbench.png")
+    if os.environ.get("OZMIMIC_UPDATE_SCREENSHOT"):
+        # The README's picture is refreshed on request only, so test runs leave git clean.
+        shutil.copyfile(ARTIFACTS / "workbench-dashboard.png", ROOT / "docs" / "workbench.png")
