@@ -193,11 +193,12 @@ def _core_connection(session: Session) -> Connection:
     # each one would also pay for the ORM's execution machinery, which it does not use.
     # Kept for the transaction: Session.connection() walks the session's transaction
     # machinery on every call, which cost a turn's writer more than two of its statements.
-    cached: Connection | None = session.info.get(_CORE_CONNECTION)
-    if cached is not None and not cached.closed and cached.in_transaction():
-        return cached
+    transaction = session.get_transaction()
+    cached: tuple[object, Connection] | None = session.info.get(_CORE_CONNECTION)
+    if cached is not None and transaction is not None and cached[0] is transaction:
+        return cached[1]
     connection = session.connection()
-    session.info[_CORE_CONNECTION] = connection
+    session.info[_CORE_CONNECTION] = (session.get_transaction(), connection)
     return connection
 
 
