@@ -192,7 +192,7 @@ def _core_connection(session: Session) -> Connection:
     # Core statements straight on the transaction's connection: through Session.execute
     # each one would also pay for the ORM's execution machinery, which it does not use.
     # Kept for the transaction: Session.connection() walks the session's transaction
-    # machinery on every call, which cost a turn's writer more than two of its statements.
+    # machinery on every call, which cost an observation's writer as much as one statement.
     transaction = session.get_transaction()
     cached: tuple[object, Connection] | None = session.info.get(_CORE_CONNECTION)
     if cached is not None and transaction is not None and cached[0] is transaction:
