@@ -194,8 +194,9 @@ class DialogService:
         # The row as inserted, plus what the database fills in, read like the ORM's Dialog.
         inserted = SimpleNamespace(id=dialog_id, ended_at=None, end_reason=None, **row)
         out = dialog_out(inserted, first.suggestion)
-        opened.update(out.model_dump(mode="json"))
-        request.remember(self.session, 201, out.model_dump(mode="json"))
+        answer = out.model_dump(mode="json")
+        opened.update(answer)
+        request.remember(self.session, 201, answer)
         return 201, out
 
     def _open_turn(
