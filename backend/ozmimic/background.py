@@ -25,8 +25,12 @@ WAKING_EVENTS = frozenset({"decision", "dialog.ended", "observation"})
 
 
 def build_executor(runtime: Runtime) -> RetrainExecutor:
+    models, sessions = runtime.models, runtime.read_sessionmaker
     runner = RetrainRunner(
-        runtime.settings, runtime.engine, runtime.domain, on_activated=runtime.models.mark_stale
+        runtime.settings,
+        runtime.engine,
+        runtime.domain,
+        on_activated=lambda: models.reload(sessions),
     )
     return RetrainExecutor(runtime.settings, runner)
 

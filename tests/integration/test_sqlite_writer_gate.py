@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sqlite3
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -13,6 +14,7 @@ from tests.fixtures.database import sqlite_database
 from ozmimic.auth.repository import AuditRepository
 from ozmimic.db import make_engine, make_sessionmaker
 from ozmimic.db.checkpoint import WalCheckpointer
+from ozmimic.db.engine import SQLITE_BUSY_TIMEOUT_MS, WriterBusy, writes_without_waiting
 from ozmimic.models import AuditEntry
 
 
@@ -90,3 +92,67 @@ def test_commits_leave_checkpoints_to_the_background_checkpointer(engine: Engine
     assert _audit_count(engine) == 50
     with engine.connect() as connection:
         assert connection.execute(text("SELECT 1")).scalar() == 1
+
+
+def _holding_a_write(engine: Engine) -> tuple[threading.Event, threading.Thread]:
+    """A thread of this process inside a write transaction until ``release`` is set."""
+    holding, release = threading.Event(), threading.Event()
+
+    def hold() -> None:
+        with make_sessionmaker(engine).begin() as session:
+            AuditRepository(session).record("holder", "test.write")
+            session.flush()
+            holding.set()
+            release.wait(30)
+
+    thread = threading.Thread(target=hold, daemon=True)
+    thread.start()
+    assert holding.wait(10)
+    return release, thread
+
+
+def test_a_write_that_may_not_wait_is_told_which_lock_is_taken(engine: Engine) -> None:
+    sessions = make_sessionmaker(engine)
+    release, thread = _holding_a_write(engine)
+    opened: list[str] = []
+    try:
+        with pytest.raises(WriterBusy) as busy, writes_without_waiting(), sessions() as session:
+            AuditRepository(session).record("inline", "test.write")
+            session.flush()
+        gate = busy.value.gate
+        assert gate is not None  # this process's own gate: wait for it, not for SQLite
+        gate.when_open(lambda: opened.append(threading.current_thread().name))
+        assert opened == []  # still shut: the callback waits for the holder
+    finally:
+        release.set()
+        thread.join(10)
+    assert opened == [thread.name]  # run by the thread that opened the gate
+    gate.when_open(lambda: opened.append("at once"))
+    assert opened[-1] == "at once"
+    # Nothing of the refused write was stored; the holder's write was.
+    assert _audit_count(engine) == 1
+
+
+def test_a_write_that_may_not_wait_meets_another_process_lock_without_sleeping(
+    engine: Engine,
+) -> None:
+    database = engine.url.database
+    assert database is not None
+    other = sqlite3.connect(database, isolation_level=None)  # as another process would
+    other.execute("BEGIN IMMEDIATE")
+    try:
+        sessions = make_sessionmaker(engine)
+        with pytest.raises(WriterBusy) as busy, writes_without_waiting(), sessions() as session:
+            AuditRepository(session).record("inline", "test.write")
+            session.flush()
+        assert busy.value.gate is None  # SQLite's own lock: nothing in this process to await
+    finally:
+        other.rollback()
+        other.close()
+    # The pooled connection waits again as usual (the no-wait timeout was only for BEGIN).
+    with engine.connect() as connection:
+        timeout = connection.exec_driver_sql("PRAGMA busy_timeout").scalar()
+    assert timeout == SQLITE_BUSY_TIMEOUT_MS
+    with make_sessionmaker(engine).begin() as session:
+        AuditRepository(session).record("after", "test.write")
+    assert _audit_count(engine) == 1

@@ -3,8 +3,12 @@ PostgreSQL a pool."""
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import json
+import sqlite3
 import threading
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +20,33 @@ from sqlalchemy.orm import Session, sessionmaker
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
 READONLY_OPTION = "ozmimic_readonly"
+
+
+class WriterBusy(Exception):
+    """A write transaction that may not wait found the write lock taken; nothing was done.
+
+    ``gate``: this process's gate, when another write of this process holds it (wait for
+    it with ``gate.when_open``); None when another process holds SQLite's lock.
+    """
+
+    def __init__(self, message: str, gate: SqliteWriterGate | None) -> None:
+        super().__init__(message)
+        self.gate = gate
+
+
+_NO_WAIT: contextvars.ContextVar[bool] = contextvars.ContextVar("ozmimic_no_wait", default=False)
+
+
+@contextlib.contextmanager
+def writes_without_waiting() -> Iterator[None]:
+    """SQLite write transactions begun inside take the write lock only if it is free at
+    once, and raise ``WriterBusy`` otherwise: for callers on the event loop, which must
+    never sleep on a lock."""
+    token = _NO_WAIT.set(True)
+    try:
+        yield
+    finally:
+        _NO_WAIT.reset(token)
 
 
 def _prepare_sqlite_file(url: str) -> None:
@@ -84,9 +115,14 @@ class SqliteWriterGate:
         self.timeout_seconds = timeout_seconds
         self._lock = threading.Lock()
         self._holder: Any = None
+        self._opened_callbacks: list[Callable[[], object]] = []
+        self._callbacks_lock = threading.Lock()
 
-    def acquire(self, dbapi_connection: Any) -> None:
-        if not self._lock.acquire(timeout=self.timeout_seconds):
+    def acquire(self, dbapi_connection: Any, *, wait: bool = True) -> None:
+        if not wait:
+            if not self._lock.acquire(blocking=False):
+                raise WriterBusy("another write transaction of this process is running", self)
+        elif not self._lock.acquire(timeout=self.timeout_seconds):
             raise OperationalError(
                 "BEGIN IMMEDIATE", None, Exception("database is locked (writer gate timeout)")
             )
@@ -98,6 +134,19 @@ class SqliteWriterGate:
         if self._holder is not None and self._holder is dbapi_connection:
             self._holder = None
             self._lock.release()
+            with self._callbacks_lock:
+                callbacks, self._opened_callbacks = self._opened_callbacks, []
+            for callback in callbacks:
+                callback()
+
+    def when_open(self, callback: Callable[[], object]) -> None:
+        """Call ``callback`` once the gate is open: now, or from the thread that opens it."""
+        with self._callbacks_lock:
+            # Checked under the callbacks' lock: a release in between runs the callback.
+            if self._lock.locked():
+                self._opened_callbacks.append(callback)
+                return
+        callback()
 
 
 def _configure_sqlite(engine: Engine, background_checkpoints: bool) -> None:
@@ -124,9 +173,13 @@ def _configure_sqlite(engine: Engine, background_checkpoints: bool) -> None:
             connection.exec_driver_sql("BEGIN")
             return
         dbapi_connection = connection.connection.dbapi_connection
-        gate.acquire(dbapi_connection)
+        wait = not _NO_WAIT.get()
+        gate.acquire(dbapi_connection, wait=wait)
         try:
-            connection.exec_driver_sql("BEGIN IMMEDIATE")
+            if wait:
+                connection.exec_driver_sql("BEGIN IMMEDIATE")
+            else:
+                _begin_immediate_or_busy(dbapi_connection)
         except BaseException:
             gate.release(dbapi_connection)
             raise
@@ -158,6 +211,20 @@ def _configure_sqlite(engine: Engine, background_checkpoints: bool) -> None:
     @event.listens_for(engine, "invalidate")
     def _on_invalidate(dbapi_connection: Any, _record: Any, _exception: Any) -> None:
         gate.release(dbapi_connection)
+
+
+def _begin_immediate_or_busy(dbapi_connection: Any) -> None:
+    # Another process (a CLI command, another server on the file) may hold SQLite's lock:
+    # rather than sleep in the busy handler, tell the caller.
+    dbapi_connection.execute("PRAGMA busy_timeout=0")
+    try:
+        dbapi_connection.execute("BEGIN IMMEDIATE")
+    except sqlite3.OperationalError as error:
+        if "locked" in str(error) or "busy" in str(error):
+            raise WriterBusy("another process holds the SQLite write lock", None) from error
+        raise
+    finally:
+        dbapi_connection.execute(f"PRAGMA busy_timeout={SQLITE_BUSY_TIMEOUT_MS}")
 
 
 def make_sessionmaker(engine: Engine, readonly: bool = False) -> sessionmaker[Session]:

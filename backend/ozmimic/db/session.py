@@ -6,14 +6,23 @@ import asyncio
 import functools
 from collections.abc import AsyncIterator, Callable
 from concurrent.futures import ThreadPoolExecutor
-from typing import Annotated, Any
+from typing import Annotated, Any, TypeVar
 
 import anyio
 from fastapi import Depends, Request
 from fastapi.routing import APIRoute
-from sqlalchemy import event
+from sqlalchemy import Engine, event
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
+
+from ozmimic.db.engine import (
+    SqliteWriterGate,
+    WriterBusy,
+    is_sqlite,
+    writes_without_waiting,
+)
+
+T = TypeVar("T")
 
 _ON_COMMIT = "ozmimic_on_commit"
 _REQUEST_UNIT = "ozmimic_request_unit_of_work"
@@ -104,13 +113,17 @@ class UnitOfWorkRoute(APIRoute):
 
 
 def queued_writer(endpoint: Callable[..., Any]) -> Callable[..., Any]:
-    """Mark a short, hot write endpoint (the turn loop) for the SQLite writer queue.
+    """Mark a short, hot write endpoint (the turn loop) to run on the event loop on SQLite.
 
-    On SQLite such requests run one after another on a single writer thread: the next one
-    starts the moment the last one committed, with no trip through the event loop in
-    between and no crowd of threads parked on the write lock, all contending for the GIL
-    and each stretching the holder's turn. On PostgreSQL they run in the threadpool.
-    Never for long work (retraining, imports): everything behind it would wait.
+    A turn's write is about a millisecond of CPU, and SQLite with WAL and
+    ``synchronous=NORMAL`` commits without waiting for the disk. Handing it to a thread
+    cost more than the work: the hop itself, and then the GIL, which the thread had to win
+    back from the event loop after every SQLite call. So on SQLite such a request runs
+    right here when the write lock is free; when another write of this process holds it,
+    the request waits for it without blocking the loop; when another process holds
+    SQLite's lock, the request waits for it on the writer thread. On PostgreSQL (a network
+    round trip per statement) they run in the threadpool. Never for long work
+    (retraining, imports): nothing else runs while it does.
     """
     setattr(endpoint, _QUEUED, True)
     return endpoint
@@ -126,12 +139,48 @@ def _queued(endpoint: Callable[..., Any]) -> Callable[..., Any]:
         call = functools.partial(committing, *args, **kwargs)
         if writer is None:
             return await run_in_threadpool(call)
+        assert session is not None
+        while True:
+            try:
+                with writes_without_waiting():
+                    return call()
+            except WriterBusy as busy:
+                session.rollback()
+                if busy.gate is None:
+                    break  # another process holds SQLite's lock: wait in the writer thread
+                await _until_open(busy.gate)
+            except BaseException:
+                # Now, not later in the threadpool: the write lock must not be held across
+                # an await, where every other write would meet it.
+                session.rollback()
+                raise
         # Shielded like anyio's threadpool: a client that goes away must not get the
         # session rolled back under the writer thread's feet.
         with anyio.CancelScope(shield=True):
             return await asyncio.wrap_future(writer.submit(call))
 
     return run_queued
+
+
+async def run_short_read(engine: Engine, read: Callable[..., T], *args: Any) -> T:
+    """A short read (a lookup by key) for an async endpoint: on SQLite right here on the
+    event loop (a WAL reader never waits for a writer, and the trip through the threadpool
+    cost more than the read), elsewhere in the threadpool (a network round trip)."""
+    if is_sqlite(engine):
+        return read(*args)
+    return await run_in_threadpool(read, *args)
+
+
+async def _until_open(gate: SqliteWriterGate) -> None:
+    loop = asyncio.get_running_loop()
+    opened: asyncio.Future[None] = loop.create_future()
+
+    def wake() -> None:
+        if not opened.done():
+            opened.set_result(None)
+
+    gate.when_open(lambda: loop.call_soon_threadsafe(wake))
+    await opened
 
 
 def _committing(endpoint: Callable[..., Any]) -> Callable[..., Any]:

@@ -7,11 +7,16 @@ import contextlib
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response, status
-from starlette.concurrency import run_in_threadpool
 
 from ozmimic.auth.deps import RequireRole
 from ozmimic.auth.principal import Principal
-from ozmimic.db.session import ReadSessionDep, SessionDep, UnitOfWorkRoute, queued_writer
+from ozmimic.db.session import (
+    ReadSessionDep,
+    SessionDep,
+    UnitOfWorkRoute,
+    queued_writer,
+    run_short_read,
+)
 from ozmimic.dialogs.idempotency import IdempotentRequest, check_key
 from ozmimic.dialogs.schemas import (
     DecisionIn,
@@ -125,7 +130,7 @@ async def get_next_action(
     while True:
         future = runtime.waiters.register(dialog_id)
         try:
-            action = await run_in_threadpool(_poll_once, runtime, principal, dialog_id)
+            action = await run_short_read(runtime.engine, _poll_once, runtime, principal, dialog_id)
             if action is not None:
                 return action
             remaining = deadline - loop.time()

@@ -8,16 +8,19 @@ default), so a version activated by another process serves turns here within a s
 
 from __future__ import annotations
 
+import logging
 import threading
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, sessionmaker
 
 from ozmimic.domain import Domain
 from ozmimic.errors import Unavailable
 from ozmimic.models import ModelVersion
 from ozmimic.models_registry.repository import ModelVersionRepository
+
+log = logging.getLogger("ozmimic")
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,19 @@ class ActiveModelCache:
     def mark_stale(self) -> None:
         """The pointer changed here: the next ``current`` reads it again."""
         self._stale = True
+
+    def reload(self, sessions: sessionmaker[Session]) -> None:
+        """An activation committed in this thread: load the new version now, here.
+
+        On SQLite the turn loop's writes run on the event loop; the first turn after the
+        activation should find the version loaded, not build it there (several ms).
+        """
+        self.mark_stale()
+        try:
+            with sessions() as session:
+                self.get(session)
+        except Exception:  # the next turn loads it instead; the activation has committed
+            log.exception("loading the newly activated model version failed")
 
     def get(self, session: Session) -> LoadedModel:
         repository = ModelVersionRepository(session)

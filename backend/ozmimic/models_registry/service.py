@@ -119,10 +119,10 @@ def activate(session: Session, runtime: Runtime, version_id: int, actor: str) ->
     AuditRepository(session).record(
         actor, "model.activate", f"model:{version_id}", previous=previous
     )
-    bus, models = runtime.bus, runtime.models
+    bus, models, sessions = runtime.bus, runtime.models, runtime.read_sessionmaker
 
     def announce() -> None:
-        models.mark_stale()
+        models.reload(sessions)
         bus.publish("model.activated", version_id=version_id, previous=previous)
 
     on_commit(session, announce)
