@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import json
+import logging
 import sqlite3
 import threading
 from collections.abc import Callable, Iterator
@@ -17,6 +18,8 @@ from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
+
+log = logging.getLogger("ozmimic")
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
 READONLY_OPTION = "ozmimic_readonly"
@@ -137,7 +140,10 @@ class SqliteWriterGate:
             with self._callbacks_lock:
                 callbacks, self._opened_callbacks = self._opened_callbacks, []
             for callback in callbacks:
-                callback()
+                try:
+                    callback()
+                except Exception:  # a waiter's trouble must not fail this commit
+                    log.exception("a writer-gate waiter failed")
 
     def when_open(self, callback: Callable[[], object]) -> None:
         """Call ``callback`` once the gate is open: now, or from the thread that opens it."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import functools
 from collections.abc import AsyncIterator, Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -179,7 +180,11 @@ async def _until_open(gate: SqliteWriterGate) -> None:
         if not opened.done():
             opened.set_result(None)
 
-    gate.when_open(lambda: loop.call_soon_threadsafe(wake))
+    def wake_from_any_thread() -> None:
+        with contextlib.suppress(RuntimeError):  # the loop has closed (shutting down)
+            loop.call_soon_threadsafe(wake)
+
+    gate.when_open(wake_from_any_thread)
     await opened
 
 
