@@ -57,7 +57,8 @@ def test_replicas_starting_together_migrate_and_seed_once(
             for _ in range(3)
         ]
         failures = [p.stderr.read().decode() for p in replicas if p.wait(60) != 0 and p.stderr]
-        assert failures == []
+        # The whole traceback: the summary's one-line diff cuts off the cause.
+        assert failures == [], "\n\n".join(failure[-4000:] for failure in failures)
         engine = make_engine(url)
         try:
             with engine.connect() as connection:
