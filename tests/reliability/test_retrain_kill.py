@@ -78,3 +78,37 @@ def test_killed_retrain_leaves_the_active_model_serving(live_server_factory: Any
         again = http.post("/api/v1/models/retrain", json={})
         assert again.status_code == 200, again.text
         assert len(http.get("/api/v1/models").json()) == versions_before + 1
+
+
+def _retrain_process(server_pid: int, timeout: float = 60.0) -> psutil.Process:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for child in psutil.Process(server_pid).children():
+            with contextlib.suppress(psutil.NoSuchProcess):
+                if "multiprocessing.spawn" in " ".join(child.cmdline()):
+                    return child
+        time.sleep(0.1)
+    raise AssertionError("the server started no retrain process")
+
+
+def _gone(process: psutil.Process) -> bool:
+    try:
+        return process.status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
+def test_the_retrain_process_leaves_when_its_server_is_killed(live_server_factory: Any) -> None:
+    # The scheduler starts the retrain process once half of E dialogs have ended.
+    server: LiveServer = live_server_factory(OZMIMIC_RETRAIN_EVERY_DIALOGS="2")
+    fleet = Fleet(server.url, server.admin_token, robots=1, prefix="warm")
+    fleet.start(dialogs_per_robot=1)
+    fleet.join()
+    assert not fleet.errors, fleet.errors
+    assert server.process is not None
+    child = _retrain_process(server.process.pid)
+    server.kill()  # SIGKILL: the server's shutdown never runs
+    deadline = time.monotonic() + 30
+    while not _gone(child) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _gone(child), f"retrain process {child.pid} outlived its server"

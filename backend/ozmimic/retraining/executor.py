@@ -25,13 +25,26 @@ from ozmimic.settings import Settings
 log = logging.getLogger("ozmimic.retraining")
 
 CHILD_NICENESS = 19
+PARENT_CHECK_SECONDS = 1.0
 
 _child_runner: RetrainRunner | None = None
 
 
-def _child_init(settings: Settings) -> None:
+def _leave_with_parent(parent_pid: int) -> None:
+    # A server killed with SIGKILL cannot shut its pool down, and the child would wait for
+    # work forever (it holds its own end of the queue's pipe, so it never sees EOF).
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_CHECK_SECONDS)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="ozmimic-parent-watch", daemon=True).start()
+
+
+def _child_init(settings: Settings, parent_pid: int) -> None:
     """Runs once in the retrain process: lower its priority, build engine and domain."""
     global _child_runner
+    _leave_with_parent(parent_pid)
     # Not permitted in some containers; the lower priority is an optimisation only. On Linux
     # SCHED_IDLE: the retrain gets a core only when no turn wants it (it still takes well
     # under its 2 s budget on a busy machine).
@@ -79,7 +92,7 @@ class RetrainExecutor:
             max_workers=1,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_child_init,
-            initargs=(self.settings,),
+            initargs=(self.settings, os.getpid()),
         )
 
     def _pool_or_new(self) -> ProcessPoolExecutor:
