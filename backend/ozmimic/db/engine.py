@@ -226,7 +226,7 @@ def _begin_immediate_or_busy(dbapi_connection: Any) -> None:
     try:
         dbapi_connection.execute("BEGIN IMMEDIATE")
     except sqlite3.OperationalError as error:
-        if "locked" in str(error) or "busy" in str(error):
+        if error.sqlite_errorcode in (sqlite3.SQLITE_BUSY, sqlite3.SQLITE_LOCKED):
             raise WriterBusy("another process holds the SQLite write lock", None) from error
         raise
     finally:
