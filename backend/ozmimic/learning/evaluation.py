@@ -11,7 +11,12 @@ from numpy.typing import NDArray
 from ozmimic.learning.retrain import classification_metrics
 from ozmimic.policy import ImitationPolicy
 from ozmimic.policy.estimators import FITTERS
-from ozmimic.policy.imitation import grouped_stratified_folds, out_of_fold, stratified_folds
+from ozmimic.policy.imitation import (
+    grouped_stratified_folds,
+    out_of_fold,
+    stratified_folds,
+    training_rows,
+)
 
 
 def cross_validated_metrics(
@@ -22,6 +27,7 @@ def cross_validated_metrics(
     random_state: int = 0,
     extra: tuple[NDArray[np.float64], NDArray[np.str_]] | None = None,
     groups: Sequence[int] | NDArray[np.int64] | None = None,
+    extra_origin: Sequence[int] | NDArray[np.int64] | None = None,
 ) -> dict[str, Any] | None:
     """Per-act precision/recall of `policy`'s estimator by stratified k-fold CV.
 
@@ -31,7 +37,9 @@ def cross_validated_metrics(
     turn came from) a group is never split between training and test folds, so every
     turn is scored by a model that saw no turn of its dialog (stratified by act as far
     as whole groups allow). `extra` rows (X, y) join every training fold and are never
-    scored. None when the data is too small to split.
+    scored, except those whose `extra_origin` is a row of `X` (≥ 0): they train only
+    the folds that row trains (teacher queries made next to it). None when the data is
+    too small to split.
     """
     labels = np.asarray([str(v) for v in y])
     n = labels.size
@@ -45,12 +53,24 @@ def cross_validated_metrics(
     y_idx = y_idx.astype(np.int64)
     if classes.size == 1 or policy.estimator_ not in FITTERS:
         return None
-    always = np.arange(n, all_labels.size, dtype=np.int64)
+    n_extra = all_labels.size - n
+    origin = (
+        np.full(n_extra, -1, dtype=np.int64)
+        if extra_origin is None
+        else np.asarray(extra_origin, dtype=np.int64)
+    )
+    if origin.shape != (n_extra,):
+        raise ValueError("extra_origin needs one entry per extra row")
+    always = n + np.flatnonzero(origin < 0).astype(np.int64)
+    tied = n + np.flatnonzero(origin >= 0).astype(np.int64)
+    full_origin = np.concatenate([np.full(n, -1, dtype=np.int64), origin])
     if groups is None:
         base = stratified_folds(y_idx[:n], folds, random_state)
     else:
         base = grouped_stratified_folds(y_idx[:n], np.asarray(groups), folds, random_state)
-    splits = [(np.concatenate([tr, always]), te) for tr, te in base]
+    splits = [
+        (training_rows(tr, always, tied, full_origin[tied], all_labels.size), te) for tr, te in base
+    ]
     if not splits:
         return None
     if policy.derived is not None:

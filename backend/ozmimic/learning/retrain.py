@@ -21,6 +21,7 @@ from sklearn.metrics import (
 
 from ozmimic.belief import BeliefTracker, DialogModel
 from ozmimic.learning.dataset import LabeledDialog, Labeler, TeacherDataset, build_dataset
+from ozmimic.learning.queries import BoundaryQueries, QueryRows
 from ozmimic.policy import ImitationPolicy
 from ozmimic.policy.features import derived_features_for
 
@@ -48,6 +49,9 @@ class RetrainConfig:
     - `augment`: given the new θ, extra labeled dialogs for the classifier only (e.g.
       dialogs sampled from θ with a scripted teacher, section 4 step 3); they are in
       every training fold and never scored, and EM does not see them.
+    - `teacher_queries`: also ask `relabel` (the scripted teacher) about beliefs next to
+      its decision boundaries around every turn of `dialogs` (`learning.queries`); a
+      query trains only the cross-validation folds its turn trains.
     """
 
     learn_model: bool = True
@@ -66,6 +70,7 @@ class RetrainConfig:
     augment: Callable[[DialogModel], Sequence[LabeledDialog]] | None = field(
         default=None, repr=False
     )
+    teacher_queries: bool = False
 
 
 @dataclass
@@ -77,6 +82,8 @@ class RetrainResult:
     metrics: dict[str, Any]
     dataset: TeacherDataset | None = field(default=None, repr=False)
     extra_dataset: TeacherDataset | None = field(default=None, repr=False)
+    # Teacher queries; `origin` is the row of `dataset` each was made next to.
+    queries: QueryRows | None = field(default=None, repr=False)
 
 
 def classification_metrics(
@@ -158,14 +165,27 @@ def retrain(
         X = np.vstack([X, extra.X])
         y = np.concatenate([y, extra.y])
         train_only = np.concatenate([train_only, np.ones(len(extra), dtype=bool)])
+    augment_done = time.perf_counter()
+    origin = np.full(y.size, -1, dtype=np.int64)
+    queries = None
+    if config.teacher_queries:
+        if config.relabel is None:
+            raise ValueError("teacher_queries needs a scripted teacher (relabel)")
+        queries = BoundaryQueries(config.relabel, tuple(tracker.feature_names)).query(dataset.X)
+        X = np.vstack([X, queries.X])
+        y = np.concatenate([y, queries.y])
+        train_only = np.concatenate([train_only, np.ones(len(queries), dtype=bool)])
+        origin = np.concatenate([origin, queries.origin])
+    queries_done = time.perf_counter()
     policy = ImitationPolicy(
         estimator=config.estimator, random_state=config.random_state, cv=config.cv, **kwargs
-    ).fit(X, y, train_only=train_only)
+    ).fit(X, y, train_only=train_only, origin=origin)
     fit_done = time.perf_counter()
     metrics.update(
         {
             "n_examples": len(dataset),
             "n_extra_examples": 0 if extra is None else len(extra),
+            "n_teacher_queries": 0 if queries is None else len(queries),
             "skipped_dialogs": dataset.skipped_dialogs,
             "estimator": policy.estimator_,
             "cv_scores": dict(policy.cv_scores_),
@@ -186,11 +206,18 @@ def retrain(
     metrics["timings"] = {
         "em_seconds": em_done - started,
         "features_seconds": features_done - em_done,
-        "fit_seconds": fit_done - features_done,
+        "augment_seconds": augment_done - features_done,
+        "queries_seconds": queries_done - augment_done,
+        "fit_seconds": fit_done - queries_done,
         "total_seconds": time.perf_counter() - started,
     }
     return RetrainResult(
-        model=model, policy=policy, metrics=metrics, dataset=dataset, extra_dataset=extra
+        model=model,
+        policy=policy,
+        metrics=metrics,
+        dataset=dataset,
+        extra_dataset=extra,
+        queries=queries,
     )
 
 

@@ -94,6 +94,18 @@ def out_of_fold(
     return proba, scores
 
 
+def training_rows(
+    train: IntArray, always: IntArray, tied: IntArray, origin: IntArray, n_rows: int
+) -> IntArray:
+    """A fold's training rows: its own, the `always` rows, and each `tied` row whose
+    `origin` (a row index) is among its own — a row derived from a turn (a teacher query
+    next to it) must not train the fold that scores that turn."""
+    in_fold = np.zeros(n_rows, dtype=bool)
+    in_fold[train] = True
+    joined = tied[in_fold[origin]] if tied.size else tied
+    return np.concatenate([train, always, joined]).astype(np.int64)
+
+
 def fit_temperature(scores: Array, y: IntArray) -> float:
     """The softmax temperature minimising the log loss of out-of-fold SVM scores."""
 
@@ -142,12 +154,15 @@ class ImitationPolicy:
         X: ArrayLike,
         y: Sequence[str] | NDArray[Any],
         train_only: ArrayLike | None = None,
+        origin: ArrayLike | None = None,
     ) -> ImitationPolicy:
         """Fit on features `X` (n, d) and teacher acts `y` (n,); returns self.
 
         Rows flagged in `train_only` (e.g. dialogs sampled from the model) are used for
         training in every cross-validation fold but never scored: `cv_scores_` and
-        `cv_predictions_` (aligned with `cv_rows_`) concern the other rows only.
+        `cv_predictions_` (aligned with `cv_rows_`) concern the other rows only. A
+        train-only row whose `origin` is a row index (≥ 0; −1: none) trains only the
+        folds that row trains (queries made next to a turn, `learning.queries`).
         """
         started = time.perf_counter()
         X_arr = np.asarray(X, dtype=np.float64)
@@ -170,6 +185,15 @@ class ImitationPolicy:
         )
         if extra.shape != (labels.size,):
             raise ValueError("train_only needs one flag per row")
+        origins = (
+            np.full(labels.size, -1, dtype=np.int64)
+            if origin is None
+            else np.asarray(origin, dtype=np.int64)
+        )
+        if origins.shape != (labels.size,):
+            raise ValueError("origin needs one entry per row")
+        if np.any((origins >= 0) & ~extra):
+            raise ValueError("only train_only rows can have an origin")
         self.cv_rows_: IntArray = np.flatnonzero(~extra).astype(np.int64)
         if k == 1:
             self.estimator_ = "constant"
@@ -182,9 +206,10 @@ class ImitationPolicy:
         if unknown:
             raise ValueError(f"unknown estimator(s) {unknown}; choose from {sorted(FITTERS)}")
         rows = self.cv_rows_
-        always = np.flatnonzero(extra).astype(np.int64)
+        always = np.flatnonzero(extra & (origins < 0)).astype(np.int64)
+        tied = np.flatnonzero(origins >= 0).astype(np.int64)
         folds = [
-            (np.concatenate([rows[tr], always]), rows[te])
+            (training_rows(rows[tr], always, tied, origins[tied], labels.size), rows[te])
             for tr, te in stratified_folds(y_idx[rows], self.cv, self.random_state)
         ]
         best: tuple[float, str, Array, Array | None] | None = None

@@ -20,9 +20,12 @@ whose decisions a classifier can reproduce.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
 
 from ozmimic.domain import Domain, load_domain
 
@@ -71,12 +74,10 @@ class BeliefView:
         features = getattr(posterior, "features", None)
         if names is None or features is None:
             return cls.of(posterior.marginals)
-        index = _FEATURE_INDEX.get(id(names))
-        if index is None or index[0] is not names:
-            position = {n: i for i, n in enumerate(names)}
-            index = (names, [position[f] for f in _VIEW_FEATURES])
-            _FEATURE_INDEX[id(names)] = index
-        return cls(*(float(features[i]) for i in index[1]))
+        index = view_columns(names)
+        if isinstance(features, np.ndarray):
+            return cls(*features[index].tolist())
+        return cls(*(float(features[i]) for i in index))
 
     def question_unclear(self, sure: float, clear: float) -> bool:
         """Something was probably said about questions (P(nothingSaid) < `sure`), but no
@@ -99,7 +100,17 @@ _VIEW_FEATURES = (
     "u_more'=noMore",
     "u_more'=nothingSaid",
 )
-_FEATURE_INDEX: dict[int, tuple[object, list[int]]] = {}
+_FEATURE_INDEX: dict[int, tuple[object, NDArray[np.intp]]] = {}
+
+
+def view_columns(feature_names: Sequence[str]) -> NDArray[np.intp]:
+    """The columns of φ behind each `BeliefView` field (cached per names object)."""
+    index = _FEATURE_INDEX.get(id(feature_names))
+    if index is None or index[0] is not feature_names:
+        position = {n: i for i, n in enumerate(feature_names)}
+        index = (feature_names, np.asarray([position[f] for f in _VIEW_FEATURES], dtype=np.intp))
+        _FEATURE_INDEX[id(feature_names)] = index
+    return index[1]
 
 
 class Teacher:
@@ -127,6 +138,20 @@ class Teacher:
     def decide(self, posterior: HasMarginals, previous_act: str | None) -> str:
         """The act this teacher wants next, given b_{t-1} and the previous act."""
         return self.rule(BeliefView.of_posterior(posterior), self.previous_summary(previous_act))
+
+    def decide_features(
+        self,
+        X: NDArray[np.float64],
+        feature_names: Sequence[str],
+        previous_acts: Sequence[str | None],
+    ) -> list[str]:
+        """`decide` for many beliefs given as rows of φ, one previous act per row (the
+        same rules; no posterior objects, for asking the teacher about many beliefs)."""
+        views = np.asarray(X, dtype=np.float64)[:, view_columns(feature_names)].tolist()
+        summary = self.previous_summary
+        return [
+            self.rule(BeliefView(*v), summary(p)) for v, p in zip(views, previous_acts, strict=True)
+        ]
 
     def rule(self, b: BeliefView, prev: str | None) -> str:
         raise NotImplementedError

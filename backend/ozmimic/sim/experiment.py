@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ozmimic.belief import BeliefTracker, DialogModel
 from ozmimic.domain import load_domain
@@ -32,7 +33,7 @@ from ozmimic.learning.lifelong import (
     run_dialog,
     run_lifelong,
 )
-from ozmimic.learning.retrain import RetrainConfig, learn_model
+from ozmimic.learning.retrain import RetrainConfig, RetrainResult, learn_model
 from ozmimic.policy import ImitationPolicy, get_teacher
 from ozmimic.sim.demonstrations import DemonstrationConfig, demonstrate, sample_teacher_dialogs
 from ozmimic.sim.environment import SimulatedEnvironment
@@ -87,6 +88,7 @@ class ExperimentConfig:
     sampled_missed_speech: float | None = 0.25
     sampled_false_alarm: float | None = 0.15
     keep_teacher_dataset: bool = True  # D_T joins the classifier's training data
+    teacher_queries: bool = False  # the teacher asked next to its boundaries (learning.queries)
     table_folds: int = 10
     recognizer_mode: str = "nbest"
     max_turns: int = 30
@@ -224,6 +226,22 @@ def ground_truth_accuracy(
     return result
 
 
+def _train_only_rows(
+    result: RetrainResult,
+) -> tuple[NDArray[np.float64], NDArray[np.str_], NDArray[np.int64]]:
+    """The rows a retraining trained on besides the window's turns, and their origins."""
+    assert result.dataset is not None
+    parts = [result.extra_dataset, result.queries]
+    X = np.vstack([result.dataset.X[:0], *(p.X for p in parts if p is not None)])
+    y = np.concatenate([result.dataset.y[:0], *(p.y for p in parts if p is not None)])
+    origin = [np.zeros(0, dtype=np.int64)]
+    if result.extra_dataset is not None:
+        origin.append(np.full(len(result.extra_dataset), -1, dtype=np.int64))
+    if result.queries is not None:
+        origin.append(result.queries.origin)
+    return X, y, np.concatenate(origin)
+
+
 def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) -> dict[str, Any]:
     """Algorithm 1 for one teacher and one variant; every number Fig. 4/5 and Table 3 need."""
     from threadpoolctl import threadpool_limits
@@ -242,6 +260,7 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
     )
     retrain_config = config.retrain_config(learn=variant == "dynamic")
     retrain_config.relabel = teacher
+    retrain_config.teacher_queries = config.teacher_queries
     teacher_dataset: list[LabeledDialog] = (
         prep["teacher_dataset"] if config.keep_teacher_dataset else []
     )
@@ -307,15 +326,16 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
             }
         )
         if it.dialogs_done in config.table_dialogs and result.dataset is not None:
-            extra = result.extra_dataset
+            extra_X, extra_y, extra_origin = _train_only_rows(result)
             tables[it.dialogs_done] = cross_validated_metrics(
                 result.policy,
                 result.dataset.X,
                 result.dataset.y,
                 folds=config.table_folds,
                 random_state=config.seed,
-                extra=None if extra is None else (extra.X, extra.y),
+                extra=(extra_X, extra_y),
                 groups=result.dataset.dialog_index,
+                extra_origin=extra_origin,
             )
 
     with threadpool_limits(1):
