@@ -42,6 +42,12 @@ def paper(
     table_dialogs: str = typer.Option("1,100,300,500", help="Dialogs tabled in Table 3."),
     seed: int = typer.Option(0, help="Random seed (everything is reproducible from it)."),
     jobs: int = typer.Option(2, help="Worker processes (teacher × variant runs)."),
+    teacher_queries: bool = typer.Option(
+        True,
+        "--teacher-queries/--no-teacher-queries",
+        help="Also train on the teacher's answers next to its decision boundaries "
+        "around each window turn (docs/learning.md).",
+    ),
     quick: bool = typer.Option(
         False, help="Tiny demonstrations and samples (a smoke test of the pipeline)."
     ),
@@ -64,6 +70,7 @@ def paper(
         table_dialogs=_ints(table_dialogs),
         seed=seed,
         n_jobs=jobs,
+        teacher_queries=teacher_queries,
     )
     if quick:
         config = replace(

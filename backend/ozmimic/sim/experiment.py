@@ -88,7 +88,9 @@ class ExperimentConfig:
     sampled_missed_speech: float | None = 0.25
     sampled_false_alarm: float | None = 0.15
     keep_teacher_dataset: bool = True  # D_T joins the classifier's training data
-    teacher_queries: bool = False  # the teacher asked next to its boundaries (learning.queries)
+    # The teacher also answers next to its decision boundaries around each window turn
+    # (learning.queries); the queries train the classifier only.
+    teacher_queries: bool = True
     table_folds: int = 10
     recognizer_mode: str = "nbest"
     max_turns: int = 30
@@ -321,6 +323,7 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
                     result.policy, result.model, ground_truth
                 ),
                 "estimator": result.policy.estimator_,
+                "n_teacher_queries": result.metrics["n_teacher_queries"],
                 "cv_accuracy": result.metrics.get("accuracy"),
                 "timings": result.metrics["timings"],
             }

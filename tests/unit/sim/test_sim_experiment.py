@@ -93,6 +93,10 @@ def test_results_json_has_settings_seed_and_everything_plotted(outputs: Path) ->
     key = "P(g_more'=true | present, g_more=true)"
     assert len({p[key] for p in static}) == 1  # θ fixed
     assert len({p[key] for p in dynamic}) > 1  # θ learned
+    # the teacher was queried next to its boundaries at every retraining, by default
+    assert results["settings"]["teacher_queries"] is True
+    for run in results["runs"]:
+        assert all(entry["n_teacher_queries"] > 0 for entry in run["timeline"][1:])
 
 
 def test_report_puts_the_paper_beside_ours(outputs: Path) -> None:
@@ -132,6 +136,18 @@ def test_command_runs_and_writes(tmp_path: Path) -> None:
     )
     assert result.exit_code == 0, result.output
     assert (tmp_path / "table3.csv").exists() and (tmp_path / "fig5.png").exists()
+
+
+def test_command_runs_without_teacher_queries(tmp_path: Path) -> None:
+    args = ["paper", "--out", str(tmp_path), "--dialogs", "10", "--every", "10"]
+    args += ["--horizon", "10", "--teachers", "polite", "--users", "passive", "--changes", ""]
+    args += ["--table-dialogs", "1,10", "--jobs", "1", "--quick", "--no-teacher-queries"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["settings"]["teacher_queries"] is False
+    for run in results["runs"]:
+        assert [entry["n_teacher_queries"] for entry in run["timeline"][1:]] == [0]
 
 
 def fake_result(tables: dict[str, dict[str, tuple[float, float, int]]]) -> ExperimentResult:
