@@ -4,30 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tests.fixtures.dialogs import polite_dialogs
 
 from ozmimic.belief import BeliefTracker, DialogModel
 from ozmimic.domain import load_domain
 from ozmimic.learning.dataset import LabeledDialog, build_dataset
 from ozmimic.learning.evaluation import cross_validated_metrics
-from ozmimic.learning.lifelong import run_dialog
 from ozmimic.learning.queries import BoundaryQueries, FeatureBelief
 from ozmimic.learning.retrain import RetrainConfig, retrain
 from ozmimic.policy import ImitationPolicy, get_teacher
-from ozmimic.sim.environment import SimulatedEnvironment
-from ozmimic.sim.recognizer import Recognizer
-from ozmimic.sim.users import make_user
 
 
 @pytest.fixture(scope="module")
 def recorded() -> tuple[DialogModel, list[LabeledDialog]]:
-    model = DialogModel.from_domain(load_domain("museum"))
-    rng = np.random.default_rng(5)
-    user = make_user("mixture", rng)
-    env = SimulatedEnvironment(lambda _n: user, Recognizer(rng))
-    tracker = BeliefTracker(model)
-    teacher = get_teacher("polite")
-    dialogs = [run_dialog(env, n, tracker, teacher, None, 1.0, rng).dialog for n in range(30)]
-    return model, dialogs
+    return polite_dialogs(seed=5, n_dialogs=30)
 
 
 def test_each_query_pair_brackets_a_change_of_the_teachers_act(

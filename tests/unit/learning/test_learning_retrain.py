@@ -6,28 +6,17 @@ import json
 
 import numpy as np
 import pytest
+from tests.fixtures.dialogs import polite_dialogs
 
 from ozmimic.belief import BeliefTracker, DialogModel
-from ozmimic.domain import load_domain
 from ozmimic.learning.dataset import LabeledDialog, build_dataset
-from ozmimic.learning.lifelong import run_dialog
 from ozmimic.learning.retrain import NotEnoughDataError, RetrainConfig, retrain
-from ozmimic.policy import ImitationPolicy, get_teacher
-from ozmimic.sim.environment import SimulatedEnvironment
-from ozmimic.sim.recognizer import Recognizer
-from ozmimic.sim.users import make_user
+from ozmimic.policy import ImitationPolicy
 
 
 @pytest.fixture(scope="module")
 def recorded() -> tuple[DialogModel, list[LabeledDialog]]:
-    model = DialogModel.from_domain(load_domain("museum"))
-    rng = np.random.default_rng(11)
-    user = make_user("mixture", rng)
-    env = SimulatedEnvironment(lambda _n: user, Recognizer(rng))
-    tracker = BeliefTracker(model)
-    teacher = get_teacher("polite")
-    dialogs = [run_dialog(env, n, tracker, teacher, None, 1.0, rng).dialog for n in range(40)]
-    return model, dialogs
+    return polite_dialogs(seed=11, n_dialogs=40)
 
 
 def test_retrain_learns_theta_and_a_policy_with_json_metrics(
