@@ -21,28 +21,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ozmimic.learning.dataset import Labeler
+from ozmimic.policy.features import feature_blocks
 
 # The blocks of φ moved by default: the belief about the user's goals and last act in
 # the current slice, what a wizard reads to decide (the executed act `a`, the history
 # h and the observations o are left as they were).
 DEFAULT_BLOCKS = ("g_more'", "g_quest'", "u_more'", "u_quest'")
-
-
-class FeatureLabeler(Protocol):
-    """A teacher that labels many beliefs given as rows of φ at once."""
-
-    def decide_features(
-        self,
-        X: NDArray[np.float64],
-        feature_names: Sequence[str],
-        previous_acts: Sequence[str | None],
-    ) -> list[str]: ...
 
 
 class FeatureBelief:
@@ -103,9 +92,7 @@ class BoundaryQueries:
     other_previous_acts: bool = True
 
     def _blocks(self) -> dict[str, NDArray[np.int64]]:
-        found: dict[str, list[int]] = {}
-        for i, name in enumerate(self.feature_names):
-            found.setdefault(name.split("=", 1)[0], []).append(i)
+        found = feature_blocks(self.feature_names)
         missing = [b for b in (*self.blocks, "a") if b not in found]
         if missing:
             raise ValueError(f"no feature block {missing} in φ")

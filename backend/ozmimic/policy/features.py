@@ -59,14 +59,20 @@ class DerivedFeatures:
         )
 
 
+def feature_blocks(feature_names: Sequence[str]) -> dict[str, list[int]]:
+    """The columns of φ of each variable's block ("a=present" belongs to block "a")."""
+    blocks: dict[str, list[int]] = {}
+    for i, name in enumerate(feature_names):
+        blocks.setdefault(name.split("=", 1)[0], []).append(i)
+    return blocks
+
+
 def derived_features_for(feature_names: Sequence[str], domain: Domain) -> DerivedFeatures:
     """Confidence of every block with 3+ states, and summary-act groups of `a`.
 
     `feature_names` are the tracker's ("a=present", "u_quest'=onTopic", …).
     """
-    blocks: dict[str, list[int]] = {}
-    for i, name in enumerate(feature_names):
-        blocks.setdefault(name.split("=", 1)[0], []).append(i)
+    blocks = feature_blocks(feature_names)
     max_blocks = [(v, tuple(idx)) for v, idx in blocks.items() if v != "a" and len(idx) >= 3]
     groups: dict[str, list[int]] = {}
     for i in blocks.get("a", []):
