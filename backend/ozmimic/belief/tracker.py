@@ -102,6 +102,11 @@ class Posterior:
     def feature_names(self) -> list[str]:
         return self._tracker.feature_names
 
+    @property
+    def model(self) -> DialogModel:
+        """The θ this belief was computed under."""
+        return self._tracker.model
+
     @cached_property
     def marginals(self) -> dict[str, dict[str, float]]:
         result: dict[str, dict[str, float]] = {}

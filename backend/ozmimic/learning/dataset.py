@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -24,7 +24,10 @@ class LabeledDialog:
 
     `labels[t]` is the act the teacher wanted at turn t+1 (None: unlabeled); `excluded[t]`
     removes a turn from the classifier's data (the dialog still counts for EM).
-    `user_type` is only known in simulation.
+    `user_type` is only known in simulation. `posteriors`, if given, are b_0 … b_T as
+    tracked while the dialog ran: `build_dataset` reuses them instead of filtering again
+    when it works under the very θ (the same `DialogModel` object) they were computed
+    under. They are a cache: not compared, not pickled.
     """
 
     acts: list[str]
@@ -32,6 +35,7 @@ class LabeledDialog:
     labels: list[str | None]
     excluded: list[bool] = field(default_factory=list)
     user_type: str | None = None
+    posteriors: list[Posterior] | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if not self.excluded:
@@ -42,8 +46,18 @@ class LabeledDialog:
                 f"{len(self.labels)} labels, {len(self.excluded)} excluded flags"
             )
 
+        if self.posteriors is not None and len(self.posteriors) != len(self.acts) + 1:
+            raise ValueError(
+                f"{len(self.posteriors)} posteriors for {len(self.acts)} acts (need b_0 … b_T)"
+            )
+
     def __len__(self) -> int:
         return len(self.acts)
+
+    def __getstate__(self) -> dict[str, object]:
+        # A posterior holds its tracker; sending it to another process would copy θ's
+        # compiled matrices for a cache the receiver may not even use.
+        return {**self.__dict__, "posteriors": None}
 
 
 @dataclass
@@ -61,7 +75,26 @@ class TeacherDataset:
 
 def dialog_posteriors(tracker: BeliefTracker, dialog: LabeledDialog) -> list[Posterior]:
     """b_0 … b_T of a dialog under the tracker's model."""
+    kept = dialog.posteriors
+    if kept is not None and kept[0].model is tracker.model:
+        return kept
     return tracker.filter(list(dialog.acts), list(dialog.evidence))
+
+
+def with_posteriors(
+    tracker: BeliefTracker, dialogs: Sequence[LabeledDialog]
+) -> list[LabeledDialog]:
+    """The dialogs carrying b_0 … b_T under the tracker's θ, so that every later
+    `build_dataset` under that same θ reuses them (a dialog impossible under θ is left
+    as it is; `build_dataset` skips it)."""
+    out = []
+    for dialog in dialogs:
+        try:
+            posts = dialog_posteriors(tracker, dialog)
+        except ImpossibleEvidenceError:
+            posts = None
+        out.append(replace(dialog, posteriors=posts))
+    return out
 
 
 def build_dataset(

@@ -74,6 +74,7 @@ def run_dialog(
     user_type = env.reset(dialog_number)
     state = tracker.initial_state()
     post = tracker.posterior(state)
+    posteriors = [post]
     acts: list[str] = []
     evidence: list[Evidence | None] = []
     labels: list[str | None] = []
@@ -88,13 +89,16 @@ def run_dialog(
         teacher_turns += int(by_teacher)
         observed = env.observe(act)
         state, post = tracker.update(state, act, observed)
+        posteriors.append(post)
         acts.append(act)
         evidence.append(observed)
         labels.append(label)
         previous = act
         if act == end_act:
             break
-    dialog = LabeledDialog(acts=acts, evidence=evidence, labels=labels, user_type=user_type)
+    dialog = LabeledDialog(
+        acts=acts, evidence=evidence, labels=labels, user_type=user_type, posteriors=posteriors
+    )
     return DialogRun(dialog=dialog, teacher_turns=teacher_turns, user_type=user_type)
 
 

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from ozmimic.belief import BeliefTracker, DialogModel
 from ozmimic.domain import load_domain
-from ozmimic.learning.dataset import LabeledDialog, build_dataset
+from ozmimic.learning.dataset import LabeledDialog, build_dataset, with_posteriors
 from ozmimic.learning.evaluation import cross_validated_metrics
 from ozmimic.learning.lifelong import (
     BetaSchedule,
@@ -81,6 +81,11 @@ class ExperimentConfig:
     demo_rounds: int = 3
     oracle_dialogs: int = 80
     candidates: tuple[str, ...] = ("linear_svm", "random_forest")
+    # Folds of the cross-validation that chooses among `candidates` at each retraining.
+    # Two suffice here: D_T, the sampled dialogs and the queries (~80% of the rows) train
+    # every fold, so a fold's fit costs nearly a full fit, and the choice is between two
+    # very different models (the forest won 148 of 150 retrainings with three folds).
+    selection_folds: int = 2
     sampled_dialogs: int = 80  # per retraining, from θ_i, for the classifier only
     # The recogniser of those sampled dialogs misses speech and hears speech in silence
     # ~5x as often as the users' (None: the users' rates), so the classifier sees the
@@ -117,6 +122,7 @@ class ExperimentConfig:
                 if self.em_anchor == "hand_crafted"
                 else None
             ),
+            cv=self.selection_folds,
             random_state=self.seed,
             candidates=self.candidates,
         )
@@ -266,6 +272,11 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
     teacher_dataset: list[LabeledDialog] = (
         prep["teacher_dataset"] if config.keep_teacher_dataset else []
     )
+    if not retrain_config.learn_model:
+        # θ stays θ_0: filter D_T and the ground truth once, not at every retraining.
+        tracker0 = BeliefTracker(theta0)
+        teacher_dataset = with_posteriors(tracker0, teacher_dataset)
+        ground_truth = {k: with_posteriors(tracker0, v) for k, v in ground_truth.items()}
     if config.sampled_dialogs or teacher_dataset:
         sampling_rng = np.random.default_rng([config.seed, TEACHER_NAMES.index(teacher_name), 3])
         sampled_options = {
