@@ -15,7 +15,9 @@ so it scores well when it acts as the teacher would if it knew the current users
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -384,43 +386,76 @@ class ExperimentResult:
 ProgressCallback = Callable[[str], None]
 
 
-def _parallel(
-    jobs: Sequence[tuple[Callable[..., dict[str, Any]], tuple[Any, ...]]], n_jobs: int
-) -> Iterator[dict[str, Any]]:
-    if n_jobs == 1 or len(jobs) == 1:
-        for fn, args in jobs:
-            yield fn(*args)
-        return
-    from joblib import Parallel, delayed
+Job = tuple[Callable[..., dict[str, Any]], tuple[Any, ...]]
 
-    runner = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator_unordered")
-    yield from runner(delayed(fn)(*args) for fn, args in jobs)
+
+def _single_threaded(fn: Callable[..., dict[str, Any]], *args: Any) -> dict[str, Any]:
+    from threadpoolctl import threadpool_limits
+
+    # One job per core: BLAS/OpenMP threads would only contend with the other jobs.
+    with threadpool_limits(1):
+        return fn(*args)
+
+
+def _run_jobs(
+    jobs: Sequence[Job], follow_up: Callable[[dict[str, Any]], Sequence[Job]], n_jobs: int
+) -> Iterator[dict[str, Any]]:
+    """Every job's result as it finishes; the jobs `follow_up(result)` names start as soon
+    as that result is in (a teacher's lifelong runs need only its own demonstrations, so
+    no core waits for the slowest teacher's)."""
+    if n_jobs == 1:
+        queue = deque(jobs)
+        while queue:
+            fn, args = queue.popleft()
+            result = fn(*args)
+            queue.extend(follow_up(result))
+            yield result
+        return
+    from joblib.externals.loky import get_reusable_executor
+
+    executor = get_reusable_executor(max_workers=n_jobs)
+    pending = {executor.submit(_single_threaded, fn, *args) for fn, args in jobs}
+    while pending:
+        done, pending = wait(pending, return_when=FIRST_COMPLETED)
+        for future in done:
+            result = future.result()
+            pending |= {
+                executor.submit(_single_threaded, fn, *args) for fn, args in follow_up(result)
+            }
+            yield result
 
 
 def run_experiment(
     config: ExperimentConfig | None = None, progress: ProgressCallback | None = None
 ) -> ExperimentResult:
-    """Phase 1 (per teacher) then phase 2 (per teacher × variant), on `n_jobs` processes.
+    """Phase 1 (per teacher), each teacher's phase 2 (per variant) as soon as its phase 1
+    is done, on `n_jobs` processes.
 
     `progress` is called with a short description after each finished job.
     """
     config = config or ExperimentConfig()
     started = time.perf_counter()
     preparations: dict[str, dict[str, Any]] = {}
-    for prep in _parallel([(prepare_teacher, (t, config)) for t in config.teachers], config.n_jobs):
-        preparations[prep["teacher"]] = prep
+    runs: list[dict[str, Any]] = []
+    # The dynamic variant runs EM at every retraining and takes longest: start it first,
+    # so that the shorter runs fill the cores at the end.
+    variants = sorted(config.variants, key=lambda v: v != "dynamic")
+
+    def follow_up(result: dict[str, Any]) -> list[Job]:
+        if "variant" in result:
+            return []
+        return [(run_variant, (result, v, config)) for v in variants]
+
+    first: list[Job] = [(prepare_teacher, (t, config)) for t in config.teachers]
+    for result in _run_jobs(first, follow_up, config.n_jobs):
+        if "variant" in result:
+            runs.append(result)
+            description = f"lifelong: {result['teacher']} {result['variant']}"
+        else:
+            preparations[result["teacher"]] = result
+            description = f"demonstrations: {result['teacher']}"
         if progress:
-            progress(f"demonstrations: {prep['teacher']}")
-    jobs = [
-        (run_variant, (preparations[t], v, config))
-        for t in config.teachers
-        for v in config.variants
-    ]
-    runs = []
-    for run in _parallel(jobs, config.n_jobs):
-        runs.append(run)
-        if progress:
-            progress(f"lifelong: {run['teacher']} {run['variant']}")
+            progress(description)
     order = {
         (t, v): i
         for i, (t, v) in enumerate((t, v) for t in config.teachers for v in config.variants)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -106,6 +107,36 @@ def test_report_puts_the_paper_beside_ours(outputs: Path) -> None:
     means = paper_means()
     assert f"{means[1][0]:.2f}/{means[1][1]:.2f}" in report
     assert set(PAPER_TABLE3) >= {"present", "end", "ask_repeat"}
+
+
+def test_two_processes_give_the_same_results_and_start_runs_after_their_teacher() -> None:
+    tiny = replace(
+        SMALL,
+        teachers=("polite", "guessing"),
+        n_dialogs=10,
+        horizon=10,
+        changes=(),
+        user_types=("passive",),
+        table_dialogs=(1, 10),
+    )
+    seen: list[str] = []
+    parallel = run_experiment(replace(tiny, n_jobs=2), progress=seen.append)
+    serial = run_experiment(tiny)
+    assert [(r["teacher"], r["variant"]) for r in parallel.runs] == [
+        ("polite", "static"),
+        ("polite", "dynamic"),
+        ("guessing", "static"),
+        ("guessing", "dynamic"),
+    ]
+    for a, b in zip(parallel.runs, serial.runs, strict=True):
+        assert a["tables"] == b["tables"]
+        assert [e["ground_truth_accuracy"] for e in a["timeline"]] == [
+            e["ground_truth_accuracy"] for e in b["timeline"]
+        ]
+    assert len(seen) == 6
+    for teacher in ("polite", "guessing"):
+        prepared = seen.index(f"demonstrations: {teacher}")
+        assert all(seen.index(f"lifelong: {teacher} {v}") > prepared for v in ("static", "dynamic"))
 
 
 def test_command_runs_and_writes(tmp_path: Path) -> None:
