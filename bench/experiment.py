@@ -4,6 +4,10 @@ Baseline in the same run: the sum of the per-run CPU-bound job times, i.e. what 
 process would take; the ratio is the parallel speed-up on this machine's cores. The
 last line is the headline: the experiment's wall time (goal: < 180 s on 2 cores).
 
+This VM's speed drifts (the same run took 150 s and 176 s within an hour), so the script
+also times a fixed reference loop before and after: compare wall times across machines
+or sessions only together with it.
+
     .venv/bin/python bench/experiment.py [--out DIR] [--jobs N]
 """
 
@@ -12,10 +16,16 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+import timeit
 from pathlib import Path
 
 from ozmimic.sim.experiment import ExperimentConfig, run_experiment
 from ozmimic.sim.report import passive_finding, table3_check, write_report
+
+
+def reference_ms() -> float:
+    """Best of 5 of `sum(range(10**6))` in ms (as `python -m timeit` reports it)."""
+    return min(timeit.repeat("sum(range(10**6))", number=10, repeat=5)) / 10 * 1e3
 
 
 def main() -> None:
@@ -23,12 +33,14 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()
+    reference_before = reference_ms()
     started = time.perf_counter()
     result = run_experiment(
         ExperimentConfig(n_jobs=args.jobs),
         progress=lambda s: print(f"{time.perf_counter() - started:7.1f} s  {s}", flush=True),
     )
     wall = time.perf_counter() - started
+    reference_after = reference_ms()
     out = args.out or Path(tempfile.mkdtemp(prefix="ozmimic-experiment-"))
     write_report(result, out)
     serial = sum(p["seconds"] for p in result.preparations.values()) + sum(
@@ -62,6 +74,10 @@ def main() -> None:
         )
     print(f"outputs in {out}")
     print(f"sum of job times {serial:.1f} s; parallel speed-up {serial / wall:.2f}x")
+    print(
+        f"this machine's speed: reference loop {reference_before:.1f} ms before, "
+        f"{reference_after:.1f} ms after (16-17 ms when fast, ~32 ms when slow)"
+    )
     print(f"experiment wall time (3 teachers x static/dynamic x 500 dialogs): {wall:.1f} s")
 
 
