@@ -83,10 +83,10 @@ class ExperimentConfig:
     demo_rounds: int = 3
     oracle_dialogs: int = 80
     candidates: tuple[str, ...] = ("linear_svm", "random_forest")
-    # Folds of the cross-validation that chooses among `candidates` at each retraining.
-    # Two suffice here: D_T, the sampled dialogs and the queries (~80% of the rows) train
-    # every fold, so a fold's fit costs nearly a full fit, and the choice is between two
-    # very different models (the forest won 148 of 150 retrainings with three folds).
+    # Folds of the cross-validation that chooses among `candidates` at each lifelong
+    # retraining. Two suffice: D_T, the sampled dialogs and the queries (~80% of the
+    # rows) train every fold, so each fold's fit costs nearly a full fit, and the choice
+    # is between two very different models (the forest won 148 of 150 with three folds).
     selection_folds: int = 2
     sampled_dialogs: int = 80  # per retraining, from θ_i, for the classifier only
     # The recogniser of those sampled dialogs misses speech and hears speech in silence
@@ -155,6 +155,10 @@ def prepare_teacher(teacher_name: str, config: ExperimentConfig) -> dict[str, An
     rng = np.random.default_rng([config.seed, TEACHER_NAMES.index(teacher_name), 1])
     hand = DialogModel.from_domain(domain)
     demo_retrain = config.retrain_config(learn=True)
+    # The demonstrations stop once the classifier's cross-validated score is good; that
+    # estimate keeps the policy's own folds (two folds score lower: more rounds, a
+    # larger D_T, and dearer fits in every retraining after).
+    demo_retrain.cv = RetrainConfig().cv
     demo_retrain.relabel = teacher
     demos = demonstrate(
         teacher,
