@@ -19,6 +19,7 @@ from pydantic import BaseModel
 from ozmimic import __version__
 from ozmimic.auth.deps import CurrentPrincipal
 from ozmimic.auth.limiter import LoginRateLimiter
+from ozmimic.auth.revocation import watch_for
 from ozmimic.auth.router import router as auth_router
 from ozmimic.db.engine import is_sqlite, make_engine, make_sessionmaker
 from ozmimic.db.migrate import project_root
@@ -67,6 +68,7 @@ def build_runtime(settings: Settings) -> Runtime:
         bus=EventBus(settings.event_buffer),
         waiters=DialogWaiters(),
         login_limiter=LoginRateLimiter(settings.login_max_failures, settings.login_window_seconds),
+        revocations=watch_for(settings.database_url),
     )
 
 

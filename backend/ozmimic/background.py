@@ -53,6 +53,9 @@ class BackgroundServices:
         runtime, settings = self.runtime, self.runtime.settings
         if is_sqlite(runtime.engine):
             self.checkpointer = WalCheckpointer(runtime.engine).start()
+        if self._want_relay:
+            # A serving process: revocations by the others must reach its bearer cache.
+            runtime.revocations.start()
         if self._want_relay and runtime.engine.dialect.name == "postgresql":
             self.relay = PostgresEventRelay(
                 settings.database_url, runtime.bus, on_remote=self._wake_waiters
@@ -83,6 +86,8 @@ class BackgroundServices:
             self.watcher.stop()
         if self.relay is not None:
             self.relay.stop()
+        if self._want_relay:
+            self.runtime.revocations.stop()
         if self.checkpointer is not None:
             self.checkpointer.stop()
 

@@ -23,8 +23,14 @@ if TYPE_CHECKING:
 
 app = typer.Typer(help="ozmimic: a Wizard-of-Oz console that learns.", no_args_is_help=True)
 db_app = typer.Typer(help="Database schema and backups.", no_args_is_help=True)
-token_app = typer.Typer(help="Bearer tokens for robots and scripts.", no_args_is_help=True)
-user_app = typer.Typer(help="People who log in from the browser.", no_args_is_help=True)
+token_app = typer.Typer(
+    help="Bearer tokens: a robot's, or a person's (acting for them, dying with them).",
+    no_args_is_help=True,
+)
+user_app = typer.Typer(
+    help="People who log in from the browser (and own the non-robot tokens).",
+    no_args_is_help=True,
+)
 model_app = typer.Typer(help="Model versions (θ + policy).", no_args_is_help=True)
 app.add_typer(db_app, name="db")
 app.add_typer(token_app, name="token")
@@ -32,6 +38,12 @@ app.add_typer(user_app, name="user")
 app.add_typer(model_app, name="model")
 app.add_typer(experiment_app, name="experiment")
 console = Console(stderr=True)
+
+
+def _print_table(table: Table) -> None:
+    # Piped (a script, grep) rich would wrap cells at 80 columns; one row per line instead.
+    out = Console() if sys.stdout.isatty() else Console(width=240)
+    out.print(table)
 
 
 def _settings() -> Settings:
@@ -155,47 +167,81 @@ def db_restore(
 
 @token_app.command("create")
 def token_create(
-    role: Annotated[str, typer.Option(help="robot | wizard | researcher | admin")],
-    name: Annotated[str, typer.Option(help="What the token is for.")],
+    role: Annotated[
+        str | None,
+        typer.Option(help="robot | wizard | researcher | admin (default with --user: theirs)."),
+    ] = None,
+    name: Annotated[
+        str | None, typer.Option(help="What the token is for (default with --user: the username).")
+    ] = None,
     robot: Annotated[str | None, typer.Option(help="Robot name (role robot only).")] = None,
+    user: Annotated[
+        str | None,
+        typer.Option(
+            help="The person the token acts for; it dies with their account or role "
+            "(required for every role but robot)."
+        ),
+    ] = None,
 ) -> None:
-    """Create a bearer token; prints it last (only its sha256 is stored)."""
+    """Create a bearer token; prints it last (only its sha256 is stored).
+
+    A robot token belongs to its robot (--role robot --robot NAME); any other token belongs
+    to a person (--user NAME) and acts for them, with their role or a lower one an admin's
+    role covers. Examples:
+
+      ozmimic token create --role robot --robot kiosk-1 --name "hall kiosk"
+
+      ozmimic token create --user ada                  # acts as ada, with ada's role
+    """
     from ozmimic.auth import service
     from ozmimic.errors import ServiceError
 
     with _session(_settings()) as session:
         try:
-            record, token = service.create_token(session, name, role, robot, actor="cli")
+            owner = service.find_user(session, username=user) if user is not None else None
+            token_role = role or (owner.role if owner is not None else None)
+            if token_role is None:
+                console.print("[red]give --role (or --user NAME for a token acting as them)[/red]")
+                raise typer.Exit(2)
+            token_name = name or (owner.username if owner is not None else None)
+            if token_name is None:
+                console.print("[red]give --name: what the token is for[/red]")
+                raise typer.Exit(2)
+            record, token = service.create_token(
+                session, token_name, token_role, robot, actor="cli", owner=owner
+            )
         except ServiceError as error:
             console.print(f"[red]{error.message}[/red]")
             raise typer.Exit(1) from error
-        console.print(f"token {record.id} ({record.role}{', ' + robot if robot else ''})")
+        owned_by = service.owner_of(record, owner.username if owner is not None else None)
+        console.print(f"token {record.id} ({record.role}, belongs to {owned_by})")
     typer.echo(token)
 
 
 @token_app.command("list")
 def token_list() -> None:
-    """List tokens (prefix, role, robot, last use, revoked)."""
+    """List tokens with their owner (user:NAME or robot:NAME), who made them, last use."""
     from ozmimic.auth import service
 
-    table = Table("id", "name", "role", "robot", "prefix", "last used", "revoked")
+    table = Table("id", "name", "role", "owner", "made by", "prefix", "last used", "revoked")
     with _session(_settings()) as session:
-        for t in service.list_tokens(session):
+        for t, username in service.list_tokens(session):
             table.add_row(
                 str(t.id),
                 t.name,
                 t.role,
-                t.robot or "",
+                service.owner_of(t, username),
+                t.created_by or "",
                 t.prefix + "…",
                 str(t.last_used_at or ""),
                 str(t.revoked_at or ""),
             )
-    Console().print(table)
+    _print_table(table)
 
 
 @token_app.command("revoke")
 def token_revoke(token_id: Annotated[int, typer.Argument(help="Token id (see list).")]) -> None:
-    """Revoke a token at once."""
+    """Revoke a token at once (running servers refuse it from their next request)."""
     from ozmimic.auth import service
     from ozmimic.errors import ServiceError
 
@@ -206,6 +252,73 @@ def token_revoke(token_id: Annotated[int, typer.Argument(help="Token id (see lis
             console.print(f"[red]{error.message}[/red]")
             raise typer.Exit(1) from error
     console.print(f"token {token_id} revoked")
+
+
+@user_app.command("list")
+def user_list() -> None:
+    """List people: role, whether they may log in, how many live tokens they own."""
+    from ozmimic.auth import service
+
+    table = Table("id", "username", "role", "active", "live tokens", "created")
+    with _session(_settings()) as session:
+        for user, live_tokens in service.list_users_with_tokens(session):
+            table.add_row(
+                str(user.id),
+                user.username,
+                user.role,
+                "yes" if user.is_active else "disabled",
+                str(live_tokens),
+                str(user.created_at),
+            )
+    _print_table(table)
+
+
+@user_app.command("disable")
+def user_disable(name: Annotated[str, typer.Argument(help="Username.")]) -> None:
+    """Disable a user: no more logins, and their sessions and tokens are revoked at once
+    (audited as user.disabled and user.credentials_revoked, actor "cli")."""
+    from ozmimic.auth import service
+    from ozmimic.errors import ServiceError
+
+    with _session(_settings()) as session:
+        try:
+            user = service.find_user(session, username=name)
+            if not user.is_active:
+                console.print(f"user {name} is already disabled")
+                return
+            revoked = service.disable_user(session, user, actor="cli")
+        except ServiceError as error:
+            console.print(f"[red]{error.message}[/red]")
+            raise typer.Exit(1) from error
+    console.print(
+        f"user {name} disabled; revoked {len(revoked.token_ids)} token(s) and "
+        f"{revoked.sessions} session(s)"
+    )
+
+
+@user_app.command("delete")
+def user_delete(
+    name: Annotated[str, typer.Argument(help="Username.")],
+    yes: Annotated[bool, typer.Option("--yes", help="Do not ask.")] = False,
+) -> None:
+    """Delete a user with their sessions and tokens (audited as user.deleted with what was
+    removed, actor "cli"). Labels and audit entries keep their name."""
+    from ozmimic.auth import service
+    from ozmimic.errors import ServiceError
+
+    if not yes and not typer.confirm(f"delete user {name} and every token they own?"):
+        raise typer.Exit(1)
+    with _session(_settings()) as session:
+        try:
+            user = service.find_user(session, username=name)
+            removed = service.delete_user(session, user, actor="cli")
+        except ServiceError as error:
+            console.print(f"[red]{error.message}[/red]")
+            raise typer.Exit(1) from error
+    console.print(
+        f"user {name} deleted with {len(removed.token_ids)} token(s) and "
+        f"{removed.sessions} live session(s)"
+    )
 
 
 @user_app.command("create")
@@ -235,7 +348,8 @@ def user_set_role(
     name: Annotated[str, typer.Argument(help="Username.")],
     role: Annotated[str, typer.Option(help="wizard | researcher | admin")],
 ) -> None:
-    """Change a user's role (audited as user.role_changed, actor "cli")."""
+    """Change a user's role (audited as user.role_changed, actor "cli"). Any change but a
+    promotion to admin revokes their sessions and tokens at once."""
     from ozmimic.auth import service
     from ozmimic.errors import ServiceError
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Annotated
 
 from fastapi import Depends, Request
@@ -10,6 +10,7 @@ from sqlalchemy import Engine, orm
 from sqlalchemy.orm import Session
 
 from ozmimic.auth.limiter import LoginRateLimiter
+from ozmimic.auth.revocation import RevocationWatch
 from ozmimic.domain import Domain
 from ozmimic.events.bus import EventBus
 from ozmimic.events.waiters import DialogWaiters
@@ -30,6 +31,8 @@ class Runtime:
     bus: EventBus
     waiters: DialogWaiters
     login_limiter: LoginRateLimiter
+    # Asked before a bearer token is answered from the cache (auth.revocation).
+    revocations: RevocationWatch = field(default_factory=RevocationWatch)
 
 
 async def get_runtime(request: Request) -> Runtime:

@@ -74,6 +74,10 @@ def promote(world: World) -> Request:
     return f"/api/v1/users/{world.user_id()}", {"json": {"role": "researcher"}}
 
 
+def delete_person(world: World) -> Request:
+    return f"/api/v1/users/{world.user_id()}", {}
+
+
 def revoke(world: World) -> Request:
     return f"/api/v1/tokens/{world.token_id()}", {}
 
@@ -105,6 +109,7 @@ ROUTES: dict[tuple[str, str], Entry] = {
     ("GET", "/api/v1/users"): Entry(ADMIN, 200, fixed("/api/v1/users")),
     ("POST", "/api/v1/users"): Entry(ADMIN, 201, new_user),
     ("PATCH", "/api/v1/users/{user_id}"): Entry(ADMIN, 200, promote),
+    ("DELETE", "/api/v1/users/{user_id}"): Entry(ADMIN, 204, delete_person),
     ("GET", "/api/v1/audit"): Entry(ADMIN, 200, fixed("/api/v1/audit")),
     ("GET", "/api/v1/domain"): Entry(READERS, 200, fixed("/api/v1/domain")),
     ("POST", "/api/v1/dialogs"): Entry(

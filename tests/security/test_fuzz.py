@@ -30,8 +30,10 @@ NEGATIVE_EXAMPLES = 30
 # revoke the fuzzer's own token, id 1, and turn every later case into a 401).
 NOT_FUZZED = {"streamEvents", "revokeToken"}
 # Valid inputs start a polling robot thread each (at most 8 run; the rest are 409s) that
-# would load the server for the rest of the fuzz run: only invalid inputs are fuzzed.
-NEGATIVE_ONLY = {"startDemoVisitor"}
+# would load the server for the rest of the fuzz run; a valid role change or deletion
+# could disable the fuzzer's own admin (once a fuzzed admin exists), revoking its token:
+# only invalid inputs are fuzzed.
+NEGATIVE_ONLY = {"startDemoVisitor", "updateUser", "deleteUser"}
 
 
 @pytest.fixture(scope="module")

@@ -60,7 +60,8 @@ async def get_principal(request: Request) -> Principal:
 async def _bearer_principal(runtime: Runtime, token: str) -> Principal:
     ttl = runtime.settings.auth_cache_seconds
     digest = security.token_digest(token)
-    cached = BEARER_CACHE.get(digest, ttl) if ttl > 0 else None
+    trusted = ttl > 0 and runtime.revocations.cache_usable()
+    cached = BEARER_CACHE.get(digest, ttl) if trusted else None
     if cached is not None:
         if cached.age() > ttl / 2:
             refresh_in_background(

@@ -17,6 +17,8 @@ class Principal:
     role: Role
     robot: str | None = None
     via: str = "bearer"  # "bearer" | "cookie"
+    # The person behind it: the logged-in user, or a person's token's owner (None: a robot).
+    user_id: int | None = None
 
     @property
     def scope(self) -> str:

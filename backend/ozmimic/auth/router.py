@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from datetime import timedelta
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import APIRouter, Request, Response, status
+from fastapi import APIRouter, Path, Request, Response, status
 from fastapi.responses import JSONResponse
 
 from ozmimic.auth import service
@@ -29,6 +29,7 @@ from ozmimic.errors import NotAuthenticated, TooManyRequests
 from ozmimic.settings import Settings
 
 router = APIRouter(prefix="/api/v1", tags=["auth"], route_class=UnitOfWorkRoute)
+UserId = Annotated[int, Path(ge=1, le=2**31 - 1)]
 
 
 def _me(principal: CurrentPrincipal) -> MeResponse:
@@ -108,23 +109,32 @@ def me(principal: AnyRole) -> MeResponse:
 
 @router.get("/tokens", operation_id="listTokens", response_model=list[TokenInfo])
 def list_tokens(_: Admins, session: SessionDep) -> list[TokenInfo]:
-    """Every bearer token, revoked ones included (admin)."""
-    return [TokenInfo.model_validate(t) for t in service.list_tokens(session)]
+    """Every bearer token with its owner, revoked ones included (admin)."""
+    return [
+        TokenInfo.of(token, service.owner_of(token, username))
+        for token, username in service.list_tokens(session)
+    ]
 
 
 @router.post("/tokens", operation_id="createToken", response_model=TokenCreated, status_code=201)
 def create_token(body: TokenCreate, principal: Admins, session: SessionDep) -> TokenCreated:
-    """Create a bearer token; the token itself is in this response only (admin)."""
+    """Create a bearer token; the token itself is in this response only (admin).
+
+    A robot token belongs to its robot; any other to a person (`user`, default: the
+    caller), whose role must cover the token's, and it dies with them."""
+    owner = service.token_owner(session, principal, body.role, body.user)
     record, token = service.create_token(
-        session, body.name, body.role, body.robot, actor=principal.label
+        session, body.name, body.role, body.robot, actor=principal.label, owner=owner
     )
-    return TokenCreated(**TokenInfo.model_validate(record).model_dump(), token=token)
+    info = TokenInfo.of(record, service.owner_of(record, owner.username if owner else None))
+    return TokenCreated(**info.model_dump(), token=token)
 
 
 @router.delete("/tokens/{token_id}", operation_id="revokeToken", response_model=TokenInfo)
 def revoke_token(token_id: int, principal: Admins, session: SessionDep) -> TokenInfo:
-    """Revoke a token at once (admin)."""
-    return TokenInfo.model_validate(service.revoke_token(session, token_id, principal.label))
+    """Revoke a token at once, in every process (admin)."""
+    record = service.revoke_token(session, token_id, principal.label)
+    return TokenInfo.of(record, service.owner_of(record, service.owner_name(session, record)))
 
 
 @router.get("/users", operation_id="listUsers", response_model=list[UserInfo])
@@ -142,12 +152,23 @@ def create_user(body: UserCreate, principal: Admins, session: SessionDep) -> Use
 
 @router.patch("/users/{user_id}", operation_id="updateUser", response_model=UserInfo)
 def update_user(user_id: int, body: UserUpdate, principal: Admins, session: SessionDep) -> UserInfo:
-    """Change a user's role or disable their login; audited (admin)."""
+    """Change a user's role or disable their login; audited (admin). Disabling, or a role
+    that does not cover the old one, revokes their sessions and tokens at once."""
     user = service.find_user(session, user_id=user_id)
     updated = service.update_user(
         session, user, principal.label, role=body.role, disabled=body.disabled
     )
     return UserInfo.model_validate(updated)
+
+
+@router.delete(
+    "/users/{user_id}", operation_id="deleteUser", status_code=status.HTTP_204_NO_CONTENT
+)
+def delete_user(user_id: UserId, principal: Admins, session: SessionDep) -> Response:
+    """Delete a user with their sessions and tokens (refused at once everywhere); audited
+    with what was removed (admin). The last active admin cannot be deleted (409)."""
+    service.delete_user(session, service.find_user(session, user_id=user_id), principal.label)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)
 
 
 @router.get("/audit", operation_id="listAuditLog", response_model=list[AuditEntryInfo])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime
+from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -39,18 +40,45 @@ class TokenCreate(BaseModel):
         max_length=128,
         description="Required for role robot: the only robot whose dialogs it may act on",
     )
+    user: str | None = Field(
+        default=None,
+        pattern=USERNAME_PATTERN,
+        description=(
+            "Not for robot tokens: the person it belongs to and acts for (default: you). "
+            "Their role must cover the token's; it is revoked when they are disabled, "
+            "deleted or lose that role"
+        ),
+    )
 
 
 class TokenInfo(BaseModel):
-    model_config = ConfigDict(from_attributes=True)
     id: int
     name: str
     role: Role
     robot: str | None
+    owner: str = Field(description="Whom it belongs to: user:<username> or robot:<robot>")
+    user_id: int | None = Field(description="The owning person's id (null: a robot's token)")
+    created_by: str | None = Field(description="Who made it (null: made before this was kept)")
     prefix: str
     created_at: datetime
     last_used_at: datetime | None
     revoked_at: datetime | None
+
+    @classmethod
+    def of(cls, token: Any, owner: str) -> TokenInfo:
+        return cls(
+            id=token.id,
+            name=token.name,
+            role=token.role,
+            robot=token.robot,
+            owner=owner,
+            user_id=token.user_id,
+            created_by=token.created_by,
+            prefix=token.prefix,
+            created_at=token.created_at,
+            last_used_at=token.last_used_at,
+            revoked_at=token.revoked_at,
+        )
 
 
 class TokenCreated(TokenInfo):

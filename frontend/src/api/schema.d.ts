@@ -897,13 +897,16 @@ export interface paths {
         };
         /**
          * List Tokens
-         * @description Every bearer token, revoked ones included (admin).
+         * @description Every bearer token with its owner, revoked ones included (admin).
          */
         get: operations["listTokens"];
         put?: never;
         /**
          * Create Token
          * @description Create a bearer token; the token itself is in this response only (admin).
+         *
+         *     A robot token belongs to its robot; any other to a person (`user`, default: the
+         *     caller), whose role must cover the token's, and it dies with them.
          */
         post: operations["createToken"];
         delete?: never;
@@ -924,7 +927,7 @@ export interface paths {
         post?: never;
         /**
          * Revoke Token
-         * @description Revoke a token at once (admin).
+         * @description Revoke a token at once, in every process (admin).
          */
         delete: operations["revokeToken"];
         options?: never;
@@ -966,12 +969,18 @@ export interface paths {
         get?: never;
         put?: never;
         post?: never;
-        delete?: never;
+        /**
+         * Delete User
+         * @description Delete a user with their sessions and tokens (refused at once everywhere); audited
+         *     with what was removed (admin). The last active admin cannot be deleted (409).
+         */
+        delete: operations["deleteUser"];
         options?: never;
         head?: never;
         /**
          * Update User
-         * @description Change a user's role or disable their login; audited (admin).
+         * @description Change a user's role or disable their login; audited (admin). Disabling, or a role
+         *     that does not cover the old one, revokes their sessions and tokens at once.
          */
         patch: operations["updateUser"];
         trace?: never;
@@ -2200,6 +2209,11 @@ export interface components {
              * @enum {string}
              */
             role: "robot" | "wizard" | "researcher" | "admin";
+            /**
+             * User
+             * @description Not for robot tokens: the person it belongs to and acts for (default: you). Their role must cover the token's; it is revoked when they are disabled, deleted or lose that role
+             */
+            user?: string | null;
         };
         /** TokenCreated */
         TokenCreated: {
@@ -2208,12 +2222,22 @@ export interface components {
              * Format: date-time
              */
             created_at: string;
+            /**
+             * Created By
+             * @description Who made it (null: made before this was kept)
+             */
+            created_by: string | null;
             /** Id */
             id: number;
             /** Last Used At */
             last_used_at: string | null;
             /** Name */
             name: string;
+            /**
+             * Owner
+             * @description Whom it belongs to: user:<username> or robot:<robot>
+             */
+            owner: string;
             /** Prefix */
             prefix: string;
             /** Revoked At */
@@ -2230,6 +2254,11 @@ export interface components {
              * @description Shown once; only its sha256 is stored
              */
             token: string;
+            /**
+             * User Id
+             * @description The owning person's id (null: a robot's token)
+             */
+            user_id: number | null;
         };
         /** TokenInfo */
         TokenInfo: {
@@ -2238,12 +2267,22 @@ export interface components {
              * Format: date-time
              */
             created_at: string;
+            /**
+             * Created By
+             * @description Who made it (null: made before this was kept)
+             */
+            created_by: string | null;
             /** Id */
             id: number;
             /** Last Used At */
             last_used_at: string | null;
             /** Name */
             name: string;
+            /**
+             * Owner
+             * @description Whom it belongs to: user:<username> or robot:<robot>
+             */
+            owner: string;
             /** Prefix */
             prefix: string;
             /** Revoked At */
@@ -2255,6 +2294,11 @@ export interface components {
              * @enum {string}
              */
             role: "robot" | "wizard" | "researcher" | "admin";
+            /**
+             * User Id
+             * @description The owning person's id (null: a robot's token)
+             */
+            user_id: number | null;
         };
         /** TurnLabelIn */
         TurnLabelIn: {
@@ -4070,6 +4114,35 @@ export interface operations {
                 content: {
                     "application/json": components["schemas"]["UserInfo"];
                 };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    deleteUser: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                user_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
             };
             /** @description Validation Error */
             422: {
