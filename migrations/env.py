@@ -28,11 +28,17 @@ def _database_url() -> str:
 
 
 def _configure(connection: Connection) -> None:
+    sqlite = connection.dialect.name == "sqlite"
     context.configure(
         connection=connection,
         target_metadata=target_metadata,
-        render_as_batch=connection.dialect.name == "sqlite",
+        render_as_batch=sqlite,
         compare_type=True,
+        # Alembic would commit after every revision on SQLite, and a replica starting at the
+        # same moment could slip in between and run a revision twice. Our SQLite engine
+        # issues BEGIN itself (BEGIN IMMEDIATE for writers), so DDL is transactional there:
+        # one transaction for the whole upgrade, and the others wait for its write lock.
+        transactional_ddl=True if sqlite else None,
     )
 
 

@@ -10,14 +10,17 @@ import logging
 import sqlite3
 import threading
 from collections.abc import Callable, Iterator
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import orjson
 from sqlalchemy import Engine, create_engine, event
+from sqlalchemy.dialects.sqlite import DATETIME as SQLITE_DATETIME
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.sql import sqltypes
 
 log = logging.getLogger("ozmimic")
 
@@ -155,8 +158,45 @@ class SqliteWriterGate:
         callback()
 
 
+class UtcSqliteDateTime(SQLITE_DATETIME):
+    """SQLite's DATETIME, made to keep the zone that SQLite's text storage drops.
+
+    Every timestamp column is ``timezone=True`` and written in UTC, but SQLite stores the
+    text without its offset, so reads came back naive: through the ORM a load hook put the
+    zone back (``db.base``), Core reads (the workbench's listings, the turn loop) did not,
+    and the API answered "…T12:55:42.587770", not RFC 3339. Done here, at the type, every
+    read gets UTC, ORM or Core alike; and a bound time in another zone (a filter such as
+    ``created_from=…+02:00``) is converted to UTC instead of losing its offset.
+    """
+
+    def bind_processor(self, dialect: Any) -> Any:
+        store = super().bind_processor(dialect)
+        assert store is not None
+
+        def process(value: Any) -> Any:
+            if isinstance(value, datetime) and value.tzinfo is not None:
+                value = value.astimezone(UTC)
+            return store(value)
+
+        return process
+
+    def result_processor(self, dialect: Any, coltype: object) -> Any:
+        parse = super().result_processor(dialect, coltype)
+
+        def process(value: Any) -> Any:
+            moment = parse(value) if parse is not None else value
+            if isinstance(moment, datetime) and moment.tzinfo is None:
+                return moment.replace(tzinfo=UTC)
+            return moment
+
+        return process
+
+
 def _configure_sqlite(engine: Engine, background_checkpoints: bool) -> None:
     gate = SqliteWriterGate(SQLITE_BUSY_TIMEOUT_MS / 1000)
+    # This engine's dialect only (before its first statement): every DateTime is read aware.
+    dialect_types: Any = engine.dialect
+    dialect_types.colspecs = {**dialect_types.colspecs, sqltypes.DateTime: UtcSqliteDateTime}
 
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:
