@@ -35,8 +35,9 @@ from ozmimic.middleware import BodySizeLimitMiddleware
 from ozmimic.models_registry.cache import ActiveModelCache
 from ozmimic.models_registry.router import router as models_router
 from ozmimic.models_registry.service import ensure_handcrafted_model
+from ozmimic.ops.admission import AdmissionMiddleware
 from ozmimic.ops.middleware import ObservabilityMiddleware
-from ozmimic.ops.openapi import document_error_bodies
+from ozmimic.ops.openapi import document_api, served_openapi
 from ozmimic.ops.router import router as ops_router
 from ozmimic.ops.storage_errors import install_storage_error_handlers
 from ozmimic.review.router import router as review_router
@@ -127,14 +128,21 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     install_error_handlers(app)
     install_storage_error_handlers(app)
-    document_error_bodies(app)
+    document_api(app)
     app.add_middleware(
         BodySizeLimitMiddleware,
         max_bytes=settings.max_body_bytes,
         upload_prefixes=("/api/v1/review/import/",),
         upload_max_bytes=settings.import_max_bytes,
     )
-    # Outermost: request id, access log and metrics also cover 413s from the size limit.
+    # Before the size limit and everything else: an overloaded process answers at once.
+    app.add_middleware(
+        AdmissionMiddleware,
+        max_in_flight=settings.max_in_flight,
+        wait_seconds=settings.admission_wait_seconds,
+        retry_after_seconds=settings.overload_retry_after_seconds,
+    )
+    # Outermost: request id, access log and metrics also cover 413s and overload 503s.
     app.add_middleware(ObservabilityMiddleware)
 
     @app.get("/health", operation_id="getHealth", response_model=Health, tags=["operations"])
@@ -143,8 +151,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return Health(status="ok", version=__version__)
 
     @app.get("/openapi.json", include_in_schema=False)
-    async def openapi_schema(_: CurrentPrincipal) -> JSONResponse:
-        return JSONResponse(app.openapi())
+    async def openapi_schema(_: CurrentPrincipal, request: Request) -> JSONResponse:
+        # With the acts of the domain this server loaded (OZMIMIC_DOMAIN) as enums.
+        return JSONResponse(served_openapi(app, request.app.state.runtime.domain))
 
     @app.get("/docs", include_in_schema=False)
     async def api_docs(_: CurrentPrincipal) -> HTMLResponse:

@@ -509,10 +509,15 @@ def worker() -> None:
 
 @app.command()
 def openapi() -> None:
-    """Print the OpenAPI schema (/openapi.json) without starting a server."""
+    """Print the OpenAPI schema as /openapi.json serves it (with the acts of
+    OZMIMIC_DOMAIN as enums) without starting a server."""
     from ozmimic.app import create_app
+    from ozmimic.domain import load_domain
+    from ozmimic.ops.openapi import served_openapi
 
-    typer.echo(json.dumps(create_app(Settings(env="development")).openapi(), indent=2))
+    settings = Settings(env="development")
+    schema = served_openapi(create_app(settings), load_domain(settings.domain))
+    typer.echo(json.dumps(schema, indent=2))
 
 
 @app.command("robot-sim")

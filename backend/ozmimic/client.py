@@ -6,11 +6,14 @@
     >>> result = robot.observe(dialog.id, action.turn, user_act="affirm")  # doctest: +SKIP
 
 Writes carry an ``Idempotency-Key``; transport errors and 503s are retried with the same
-key, so a retry after a timeout or a server restart never stores a turn twice.
+key, so a retry after a timeout or a server restart never stores a turn twice. A retry
+waits at least what the server's ``Retry-After`` asks (an overloaded server answers 503
+``overloaded`` with it; nothing of that request ran, so it is retried whatever its method).
 """
 
 from __future__ import annotations
 
+import email.utils
 import time
 import uuid
 from typing import Any, TypeVar
@@ -30,6 +33,34 @@ __all__ = ["ApiError", "OzmimicClient", "RobotClient", "WizardClient"]
 
 Model = TypeVar("Model", bound=BaseModel)
 RETRYABLE_STATUS = {502, 503, 504}
+# A server asking for longer than this is treated as asking for this (then the retries end).
+MAX_RETRY_AFTER_SECONDS = 60.0
+
+
+def retry_after_seconds(response: httpx.Response) -> float | None:
+    """The wait a response's ``Retry-After`` asks for (seconds or an HTTP date), if any."""
+    value = response.headers.get("retry-after")
+    if value is None:
+        return None
+    try:
+        seconds = float(value)
+    except ValueError:
+        try:
+            moment = email.utils.parsedate_to_datetime(value)
+        except (TypeError, ValueError):
+            return None
+        seconds = moment.timestamp() - time.time()
+    return min(max(seconds, 0.0), MAX_RETRY_AFTER_SECONDS)
+
+
+def _not_processed(response: httpx.Response) -> bool:
+    """An overload refusal: the request never ran, so even a plain POST may be sent again."""
+    if response.status_code != 503:
+        return False
+    try:
+        return bool(response.json().get("error") == "overloaded")
+    except (ValueError, AttributeError):
+        return False
 
 
 class ApiError(Exception):
@@ -57,6 +88,8 @@ class OzmimicClient:
     ) -> None:
         self.retries = retries
         self.backoff = backoff
+        # Seconds slept before each retry, oldest first (what a caller may log or check).
+        self.retry_waits: list[float] = []
         self.http = httpx.Client(
             base_url=base_url.rstrip("/"),
             headers={"Authorization": f"Bearer {token}"},
@@ -86,6 +119,7 @@ class OzmimicClient:
         headers = {"Idempotency-Key": uuid.uuid4().hex} if idempotent else {}
         retry_allowed = idempotent or method == "GET"
         for attempt in range(self.retries + 1):
+            wait = self.backoff * (2**attempt)
             try:
                 response = self.http.request(
                     method,
@@ -99,11 +133,13 @@ class OzmimicClient:
                 if not retry_allowed or attempt == self.retries:
                     raise
             else:
-                if response.status_code not in RETRYABLE_STATUS or not retry_allowed:
+                if response.status_code not in RETRYABLE_STATUS:
                     break
-                if attempt == self.retries:
+                if not (retry_allowed or _not_processed(response)) or attempt == self.retries:
                     break
-            time.sleep(self.backoff * (2**attempt))
+                wait = max(wait, retry_after_seconds(response) or 0.0)
+            self.retry_waits.append(wait)
+            time.sleep(wait)
         if response.status_code >= 400:
             try:
                 body = response.json()

@@ -39,6 +39,8 @@ async def _service_error(_: Request, error: Exception) -> JSONResponse:
     headers = {}
     if "retry_after" in error.extra:
         headers["Retry-After"] = str(error.extra["retry_after"])
+    elif error.status_code == 503:
+        headers["Retry-After"] = "1"  # every 503 says when to come back (/openapi.json)
     return JSONResponse(error.to_body(), status_code=error.status_code, headers=headers)
 
 

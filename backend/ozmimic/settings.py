@@ -43,6 +43,12 @@ class Settings(BaseSettings):
     max_wait_seconds: float = Field(default=30.0, gt=0)
     # Bearer tokens seen in the last this-many seconds skip the lookup (0: look up always).
     auth_cache_seconds: float = Field(default=5.0, ge=0, le=300)
+    # Admission control (ops.admission): API requests in progress per process, long-polls and
+    # the event stream not counted; one more waits up to this long for a place, then gets
+    # 503 with Retry-After, well before a client's timeout (RobotClient: 30 s).
+    max_in_flight: int = Field(default=128, ge=1, le=100_000)
+    admission_wait_seconds: float = Field(default=2.0, ge=0, le=60)
+    overload_retry_after_seconds: int = Field(default=1, ge=1, le=300)
     login_max_failures: int = Field(default=5, ge=1)
     login_window_seconds: float = Field(default=60.0, gt=0)
     # Lifelong learning (Algorithm 1): H, E, the time trigger, the gate, β_i.

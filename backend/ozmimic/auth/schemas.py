@@ -89,7 +89,7 @@ class UserCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
     username: str = Field(pattern=USERNAME_PATTERN)
     password: str = Field(min_length=8, max_length=256)
-    role: Role
+    role: PersonRole = Field(description="People are wizards, researchers or admins")
 
 
 class UserUpdate(BaseModel):

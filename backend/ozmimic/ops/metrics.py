@@ -50,6 +50,11 @@ LOADED_MODEL_VERSION = Gauge(
     "Id of the model version this process has loaded (0 before the first turn).",
 )
 DATABASE_UP = Gauge("ozmimic_database_up", "1 if the last readiness check reached the database.")
+OVERLOAD_REJECTIONS = Counter(
+    "ozmimic_overload_rejections_total",
+    "API requests answered 503 overloaded (OZMIMIC_MAX_IN_FLIGHT in progress, no place freed "
+    "within OZMIMIC_ADMISSION_WAIT_SECONDS).",
+)
 
 
 def observe_request(method: str, route: str, status: int, seconds: float, operation: str) -> None:
