@@ -4,6 +4,7 @@ cache or not, in this process and in another one (a server while the CLI acts)."
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -247,4 +248,19 @@ def test_the_cli_disabling_a_user_stops_their_token_in_a_running_server(
             if t["owner"] == "robot:robot-1"
         )
         cli("token", "revoke", str(robot_id))
+        if backend == "sqlite":
+            assert http.get("/api/v1/auth/me", headers=robot).status_code == 401
+        else:
+            # A robot's token stays cached on PostgreSQL: the NOTIFY, a moment after the
+            # commit, empties the cache long before its 300 s would have run out.
+            assert _refused_within(http, robot, seconds=10)
         assert http.get("/api/v1/auth/me", headers=robot).status_code == 401
+
+
+def _refused_within(http: httpx.Client, headers: dict[str, str], seconds: float) -> bool:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        if http.get("/api/v1/auth/me", headers=headers).status_code == 401:
+            return True
+        time.sleep(0.02)
+    return False

@@ -70,7 +70,10 @@ async def _bearer_principal(runtime: Runtime, token: str) -> Principal:
         return cached.principal
     generation, started = BEARER_CACHE.generation, time.monotonic()
     principal, stale = await run_in_threadpool(_lookup_bearer, runtime, token)
-    if ttl > 0:
+    # A person's token must stop at the very next request once they are disabled, deleted
+    # or demoted. Where another process's revocation reaches this one only a moment after
+    # its commit (PostgreSQL's NOTIFY), it is looked up every time, like a browser session.
+    if ttl > 0 and (principal.user_id is None or runtime.revocations.immediate):
         BEARER_CACHE.put(digest, principal, generation, started)
     if stale:
         _touch_later(runtime, principal.id)

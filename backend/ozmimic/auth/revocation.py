@@ -9,6 +9,10 @@ the same database (replicas, or a server while the CLI revokes) learn of it so:
   LISTENs in a thread and empties its cache. Between the notification reaching the process
   and that thread reading it, the listening socket is readable: a request that finds it so,
   or finds the listener not connected, looks its token up instead of trusting the cache.
+  PostgreSQL forwards a notification a moment after the commit (its listening backend has
+  to run first), so a request may still overtake it: a person's token, which must die with
+  its owner at once, is therefore never cached on PostgreSQL (``immediate``); a robot's
+  token is, and its revocation reaches the other replicas with the notification.
 - SQLite (one machine, one file system): after the commit a byte is appended to
   ``<database>.auth-epoch``. A request that would be answered from the cache first compares
   that file's inode, size and mtime (one ``stat``) with what it saw last; on a change the
@@ -90,7 +94,12 @@ def announce_revocation(session: Session) -> None:
 
 class RevocationWatch:
     """What a serving process asks before it trusts its bearer cache (no revocation watch:
-    the cache's seconds are the only bound)."""
+    a database no other process can open, SQLite in memory)."""
+
+    # True: a revocation committed by another process is seen by this one's next request.
+    # PostgreSQL's notification arrives a moment after the commit, so there a person's
+    # token is not cached at all (auth.deps); robot tokens are, and follow the notification.
+    immediate = True
 
     def start(self) -> None:
         """Begin watching (a thread on PostgreSQL)."""
@@ -128,6 +137,8 @@ class EpochFileWatch(RevocationWatch):
 
 class PostgresRevocationListener(RevocationWatch):
     """PostgreSQL: LISTEN ozmimic_auth in a thread; each notification empties the cache."""
+
+    immediate = False
 
     def __init__(
         self, database_url: str, on_revoked: Callable[[], None] = BEARER_CACHE.clear
