@@ -3,11 +3,24 @@
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Coroutine
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, TypeVar
 
 import httpx
 
 from ozmimic.client import retry_after_seconds
 from ozmimic.ops.admission import AdmissionGate, counted
+
+
+T = TypeVar("T")
+
+
+def run_alone(scenario: Coroutine[Any, Any, T]) -> T:
+    """Run a scenario on a loop of its own thread: a test that ran earlier in this
+    worker may have left the main thread's loop marked running, and asyncio.run refuses."""
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        return pool.submit(asyncio.run, scenario).result()
 
 
 def test_only_api_requests_that_do_work_are_counted() -> None:
@@ -42,7 +55,7 @@ def test_a_full_gate_hands_places_to_waiters_in_arrival_order() -> None:
         assert gate.in_flight == 0
         return order
 
-    assert asyncio.run(scenario()) == ["first", "second"]
+    assert run_alone(scenario()) == ["first", "second"]
 
 
 def test_a_waiter_gives_up_after_its_wait_and_a_cancelled_one_leaves_no_place_taken() -> None:
@@ -58,7 +71,7 @@ def test_a_waiter_gives_up_after_its_wait_and_a_cancelled_one_leaves_no_place_ta
         assert gate.in_flight == 0
         assert await gate.acquire(0)  # the place is free again
 
-    asyncio.run(scenario())
+    run_alone(scenario())
 
 
 def test_retry_after_is_read_as_seconds_or_a_date_and_capped() -> None:
