@@ -4,6 +4,7 @@
 `run_lifelong` is Algorithm 1 (lifelong imitation learning) over an `Environment`.
 """
 
+from ozmimic.learning.config import SERVICE_LEARNING, LearningConfig, SimulationOptions
 from ozmimic.learning.dataset import LabeledDialog, TeacherDataset, build_dataset
 from ozmimic.learning.lifelong import BetaSchedule, LifelongConfig, run_dialog, run_lifelong
 from ozmimic.learning.retrain import (
@@ -15,12 +16,15 @@ from ozmimic.learning.retrain import (
 )
 
 __all__ = [
+    "SERVICE_LEARNING",
     "BetaSchedule",
     "LabeledDialog",
+    "LearningConfig",
     "LifelongConfig",
     "NotEnoughDataError",
     "RetrainConfig",
     "RetrainResult",
+    "SimulationOptions",
     "TeacherDataset",
     "build_dataset",
     "classification_metrics",

@@ -24,7 +24,9 @@ class LabeledDialog:
 
     `labels[t]` is the act the teacher wanted at turn t+1 (None: unlabeled); `excluded[t]`
     removes a turn from the classifier's data (the dialog still counts for EM).
-    `user_type` is only known in simulation. `posteriors`, if given, are b_0 … b_T as
+    `user_type` is only known in simulation. `shown[t]`, if given, is the φ(b_t) the
+    wizard saw when deciding turn t+1 (stored with the turn; None where unknown).
+    `posteriors`, if given, are b_0 … b_T as
     tracked while the dialog ran: `build_dataset` reuses them instead of filtering again
     when it works under the very θ (the same `DialogModel` object) they were computed
     under. They are a cache: not compared, not pickled.
@@ -36,6 +38,7 @@ class LabeledDialog:
     excluded: list[bool] = field(default_factory=list)
     user_type: str | None = None
     posteriors: list[Posterior] | None = field(default=None, compare=False, repr=False)
+    shown: list[NDArray[np.float64] | None] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if not self.excluded:
@@ -46,6 +49,8 @@ class LabeledDialog:
                 f"{len(self.labels)} labels, {len(self.excluded)} excluded flags"
             )
 
+        if self.shown is not None and len(self.shown) != len(self.acts):
+            raise ValueError(f"{len(self.shown)} shown feature vectors for {len(self.acts)} acts")
         if self.posteriors is not None and len(self.posteriors) != len(self.acts) + 1:
             raise ValueError(
                 f"{len(self.posteriors)} posteriors for {len(self.acts)} acts (need b_0 … b_T)"
@@ -97,23 +102,59 @@ def with_posteriors(
     return out
 
 
+def _shown_rows(dialog: LabeledDialog, n_features: int) -> list[NDArray[np.float64]] | None:
+    """The φ the wizard saw at every labelled turn, or None if any is missing."""
+    if dialog.shown is None:
+        return None
+    rows = []
+    for t, label in enumerate(dialog.labels):
+        if label is None or dialog.excluded[t]:
+            continue
+        phi = dialog.shown[t]
+        if phi is None or len(phi) != n_features:
+            return None
+        rows.append(np.asarray(phi, dtype=np.float64))
+    return rows
+
+
 def build_dataset(
     tracker: BeliefTracker,
     dialogs: Sequence[LabeledDialog],
     relabel: Labeler | None = None,
+    pairing: str = "rebuilt",
 ) -> TeacherDataset:
-    """Filter every dialog with the tracker's θ and pair φ(b_{t-1}) with label_t.
+    """Pair each label with a φ: D = {(φ(b_{t-1}), label_t)}.
 
-    With `relabel`, labels are the teacher's decisions on the *rebuilt* beliefs: D is a
-    set of pairs (b, π*(b)), so when b changes with θ the label must follow (only a
-    scripted teacher can do that). Without it, the recorded labels are kept. A dialog
-    whose evidence is impossible under θ is skipped and counted.
+    ``pairing="rebuilt"`` filters every dialog with the tracker's θ and pairs the label
+    with φ of the rebuilt belief. With `relabel`, labels are the teacher's decisions on
+    those rebuilt beliefs: D is a set of pairs (b, π*(b)), so when b changes with θ the
+    label must follow (only a scripted teacher can do that). ``pairing="shown"`` keeps a
+    recorded label with the φ its wizard saw (`LabeledDialog.shown`), whatever θ is now;
+    a dialog without them falls back to the rebuilt beliefs. A dialog whose evidence is
+    impossible under θ (when it has to be filtered) is skipped and counted.
     """
+    if pairing not in ("shown", "rebuilt"):
+        raise ValueError(f"pairing must be 'shown' or 'rebuilt', not {pairing!r}")
     rows: list[np.ndarray] = []
     labels: list[str] = []
     index: list[int] = []
     skipped = 0
     for i, dialog in enumerate(dialogs):
+        shown = (
+            _shown_rows(dialog, tracker.n_features)
+            if pairing == "shown" and relabel is None
+            else None
+        )
+        if shown is not None:
+            kept = [
+                label
+                for t, label in enumerate(dialog.labels)
+                if label is not None and not dialog.excluded[t]
+            ]
+            rows.extend(shown)
+            labels.extend(str(label) for label in kept)
+            index.extend([i] * len(kept))
+            continue
         try:
             posts = dialog_posteriors(tracker, dialog)
         except ImpossibleEvidenceError:

@@ -20,6 +20,7 @@ from sklearn.metrics import (
 )
 
 from ozmimic.belief import BeliefTracker, DialogModel
+from ozmimic.learning.config import LearningConfig, Pairing, SimulationOptions
 from ozmimic.learning.dataset import LabeledDialog, Labeler, TeacherDataset, build_dataset
 from ozmimic.learning.queries import BoundaryQueries, QueryRows
 from ozmimic.policy import ImitationPolicy
@@ -52,6 +53,8 @@ class RetrainConfig:
     - `teacher_queries`: also ask `relabel` (the scripted teacher) about beliefs next to
       its decision boundaries around every turn of `dialogs` (`learning.queries`); a
       query trains only the cross-validation folds its turn trains.
+    - `group_folds`, `calibrate`, `pairing`: see `LearningConfig`. The defaults here are
+      the older experiment's; `from_learning(SERVICE_LEARNING)` is what the service runs.
     """
 
     learn_model: bool = True
@@ -71,6 +74,36 @@ class RetrainConfig:
         default=None, repr=False
     )
     teacher_queries: bool = False
+    group_folds: bool = False
+    calibrate: bool = False
+    pairing: Pairing = "rebuilt"
+
+    @classmethod
+    def from_learning(
+        cls,
+        learning: LearningConfig,
+        simulation: SimulationOptions | None = None,
+        **overrides: Any,
+    ) -> RetrainConfig:
+        """The settings of `learning` (plus a simulation's additions, if any)."""
+        simulation = simulation or SimulationOptions()
+        values: dict[str, Any] = {
+            "learn_model": learning.learn_model,
+            "em_max_iter": learning.em_max_iter,
+            "em_prior": learning.em_prior,
+            "em_prior_strength": learning.em_prior_strength,
+            "cv": learning.cv,
+            "candidates": learning.candidates,
+            "derived_features": learning.derived_features,
+            "group_folds": learning.group_folds,
+            "calibrate": learning.calibrate,
+            "pairing": learning.pairing,
+            "relabel": simulation.relabel,
+            "augment": simulation.augment,
+            "teacher_queries": simulation.teacher_queries,
+        }
+        values.update(overrides)
+        return cls(**values)
 
 
 @dataclass
@@ -149,7 +182,7 @@ def retrain(
         model = base_model
     em_done = time.perf_counter()
     tracker = BeliefTracker(model)
-    dataset = build_dataset(tracker, used, relabel=config.relabel)
+    dataset = build_dataset(tracker, used, relabel=config.relabel, pairing=config.pairing)
     features_done = time.perf_counter()
     if len(dataset) == 0:
         raise NotEnoughDataError(f"no labeled turn in {len(used)} dialogs")
@@ -177,12 +210,26 @@ def retrain(
         train_only = np.concatenate([train_only, np.ones(len(queries), dtype=bool)])
         origin = np.concatenate([origin, queries.origin])
     queries_done = time.perf_counter()
+    # Extra rows belong to no wizard dialog: each gets a group of its own (they are
+    # train-only, so their group only keeps them apart from the scored dialogs).
+    groups = None
+    if config.group_folds:
+        groups = np.concatenate(
+            [dataset.dialog_index, len(used) + np.arange(y.size - len(dataset), dtype=np.int64)]
+        )
     policy = ImitationPolicy(
-        estimator=config.estimator, random_state=config.random_state, cv=config.cv, **kwargs
-    ).fit(X, y, train_only=train_only, origin=origin)
+        estimator=config.estimator,
+        random_state=config.random_state,
+        cv=config.cv,
+        calibrate=config.calibrate,
+        **kwargs,
+    ).fit(X, y, train_only=train_only, origin=origin, groups=groups)
     fit_done = time.perf_counter()
     metrics.update(
         {
+            "pairing": config.pairing,
+            "grouped_folds": config.group_folds,
+            "calibrated": config.calibrate,
             "n_examples": len(dataset),
             "n_extra_examples": 0 if extra is None else len(extra),
             "n_teacher_queries": 0 if queries is None else len(queries),

@@ -215,7 +215,39 @@ class BoostedTreesModel:
         )
 
 
-CompiledModel = ConstantModel | LinearModel | TreeProbabilityModel | ForestModel | BoostedTreesModel
+@dataclass(frozen=True)
+class TemperedModel:
+    """Another model's probabilities sharpened or flattened by a temperature:
+    p ∝ p_inner^(1/T), T fitted on out-of-fold predictions (calibration)."""
+
+    inner: LinearModel | TreeProbabilityModel | ForestModel | BoostedTreesModel
+    temperature: float
+
+    def predict_proba(self, X: Array) -> Array:
+        logp = np.log(np.clip(self.inner.predict_proba(X), PROBABILITY_FLOOR, None))
+        return softmax(logp / self.temperature)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": "tempered", "temperature": self.temperature, "inner": self.inner.to_dict()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TemperedModel:
+        inner = model_from_dict(d["inner"])
+        assert not isinstance(inner, ConstantModel | TemperedModel)
+        return cls(inner=inner, temperature=float(d["temperature"]))
+
+
+# Leaf frequencies can be exactly 0; a log needs a floor (1e-6 ≈ "never seen here").
+PROBABILITY_FLOOR = 1e-6
+
+CompiledModel = (
+    ConstantModel
+    | LinearModel
+    | TreeProbabilityModel
+    | ForestModel
+    | BoostedTreesModel
+    | TemperedModel
+)
 
 
 def model_from_dict(d: dict[str, Any]) -> CompiledModel:
@@ -231,4 +263,6 @@ def model_from_dict(d: dict[str, Any]) -> CompiledModel:
         return ForestModel.from_dict(d)
     if kind == "boosted_trees":
         return BoostedTreesModel.from_dict(d)
+    if kind == "tempered":
+        return TemperedModel.from_dict(d)
     raise ValueError(f"unknown compiled model kind {kind!r}")

@@ -13,10 +13,12 @@ from scipy.optimize import minimize_scalar
 from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
 
 from ozmimic.policy.compiled import (
+    PROBABILITY_FLOOR,
     Array,
     CompiledModel,
     ConstantModel,
     LinearModel,
+    TemperedModel,
     model_from_dict,
     softmax,
 )
@@ -138,12 +140,14 @@ class ImitationPolicy:
         cv: int = 3,
         candidates: Sequence[str] = AUTO_CANDIDATES,
         derived: DerivedFeatures | None = None,
+        calibrate: bool = False,
     ) -> None:
         self.estimator = estimator
         self.random_state = random_state
         self.cv = cv
         self.candidates = tuple(candidates)
         self.derived = derived
+        self.calibrate = calibrate
 
     def _design(self, X: Array) -> Array:
         return X if self.derived is None else self.derived.transform(X)
@@ -155,8 +159,14 @@ class ImitationPolicy:
         y: Sequence[str] | NDArray[Any],
         train_only: ArrayLike | None = None,
         origin: ArrayLike | None = None,
+        groups: ArrayLike | None = None,
     ) -> ImitationPolicy:
         """Fit on features `X` (n, d) and teacher acts `y` (n,); returns self.
+
+        With `groups` (one per row, e.g. the dialog of each turn) the model-selection
+        folds keep a group together, so each candidate is scored on dialogs it never
+        saw a turn of. With `calibrate`, every estimator's probabilities (not only the
+        SVM's scores) get the temperature that minimises the out-of-fold log loss.
 
         Rows flagged in `train_only` (e.g. dialogs sampled from the model) are used for
         training in every cross-validation fold but never scored: `cv_scores_` and
@@ -208,9 +218,18 @@ class ImitationPolicy:
         rows = self.cv_rows_
         always = np.flatnonzero(extra & (origins < 0)).astype(np.int64)
         tied = np.flatnonzero(origins >= 0).astype(np.int64)
+        if groups is None:
+            base_folds = stratified_folds(y_idx[rows], self.cv, self.random_state)
+        else:
+            group_arr = np.asarray(groups)
+            if group_arr.shape != (labels.size,):
+                raise ValueError("groups needs one entry per row")
+            base_folds = grouped_stratified_folds(
+                y_idx[rows], group_arr[rows], self.cv, self.random_state
+            )
         folds = [
             (training_rows(rows[tr], always, tied, origins[tied], labels.size), rows[te])
-            for tr, te in stratified_folds(y_idx[rows], self.cv, self.random_state)
+            for tr, te in base_folds
         ]
         best: tuple[float, str, Array, Array | None] | None = None
         for name in names:
@@ -231,6 +250,11 @@ class ImitationPolicy:
         if isinstance(model, LinearModel) and oof_scores is not None:
             temperature = fit_temperature(oof_scores, y_idx[rows])
             model = LinearModel(model.coef, model.intercept, temperature)
+        elif self.calibrate and folds and not isinstance(model, ConstantModel | TemperedModel):
+            # Forest leaves trained on a few dozen dialogs are over-sure of their
+            # majority; one temperature on the log-probabilities fixes most of it.
+            logp = np.log(np.clip(oof_proba, PROBABILITY_FLOOR, None))
+            model = TemperedModel(model, fit_temperature(logp, y_idx[rows]))
         self.model_ = model
         if folds:
             self.cv_predictions_ = oof_proba.argmax(axis=1).astype(np.int64)
@@ -270,6 +294,7 @@ class ImitationPolicy:
             "random_state": self.random_state,
             "cv": self.cv,
             "candidates": list(self.candidates),
+            "calibrate": self.calibrate,
             "estimator_": self.estimator_,
             "classes": [str(c) for c in self.classes_],
             "n_features": int(self.n_features_in_),
@@ -289,6 +314,7 @@ class ImitationPolicy:
             cv=int(d["cv"]),
             candidates=d["candidates"],
             derived=None if d.get("derived") is None else DerivedFeatures.from_dict(d["derived"]),
+            calibrate=bool(d.get("calibrate", False)),
         )
         policy.classes_ = np.asarray(d["classes"])
         policy.n_features_in_ = int(d["n_features"])
