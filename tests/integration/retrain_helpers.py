@@ -50,8 +50,13 @@ def record_dialogs(
     robot: str = "robot-1",
     relabel: Relabel | None = None,
     excluded: bool = False,
+    meta: dict[str, Any] | None = None,
+    features: bool = True,
 ) -> list[int]:
-    """Insert ended dialogs; ``relabel(dialog_id, turn, label)`` may change stored labels."""
+    """Insert ended dialogs; ``relabel(dialog_id, turn, label)`` may change stored labels.
+
+    Each turn stores the φ(b_{t-1}) the wizard saw under the hand-crafted θ, as the turn
+    loop does (``features=False``: none, as in an imported dialog)."""
     domain = load_domain("museum")
     tracker = BeliefTracker(DialogModel.from_domain(domain))
     state = tracker.initial_state()
@@ -70,7 +75,7 @@ def record_dialogs(
                     robot=robot,
                     mode="wizard",
                     beta=1.0,
-                    meta={},
+                    meta=dict(meta or {}),
                     status="ended",
                     current_turn=len(recorded),
                     belief=state.to_dict(),
@@ -83,6 +88,7 @@ def record_dialogs(
                 )
                 session.add(dialog)
                 session.flush()
+                shown = tracker.filter(list(recorded.acts), list(recorded.evidence))
                 for t, (act, evidence, label) in enumerate(
                     zip(recorded.acts, recorded.evidence, recorded.labels, strict=True), start=1
                 ):
@@ -101,6 +107,9 @@ def record_dialogs(
                             label_by="tests" if stored else None,
                             excluded=excluded,
                             observation=observation_json(evidence),
+                            features=(
+                                [float(x) for x in shown[t - 1].features] if features else None
+                            ),
                             observed_at=ended,
                         )
                     )

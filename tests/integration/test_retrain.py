@@ -61,7 +61,13 @@ def test_retrain_stores_an_activated_version_with_window_metrics_and_timings(
     assert active_id(runtime) == version.id == outcome.version_id == 2
     assert version.source == "retrain" and version.trigger == "test" and version.parent_id == 1
     assert version.data_window == ids
-    assert version.policy is not None and version.theta != versions(runtime)[0].theta
+    assert version.policy is not None
+    # EM's θ acts only if the policy agrees with the wizards no worse under it.
+    choice = version.metrics["theta_choice"]
+    assert choice["chosen"] in ("em", "kept") and choice["em_accuracy"] is not None
+    assert (version.theta != versions(runtime)[0].theta) == (choice["chosen"] == "em")
+    if choice["chosen"] == "em":
+        assert choice["em_accuracy"] >= choice["kept_accuracy"]
     held_out = [i for i in ids if i % HOLDOUT_EVERY == 0]
     assert version.metrics["n_held_out_dialogs"] == len(held_out)
     assert version.metrics["n_train_dialogs"] == len(ids) - len(held_out)

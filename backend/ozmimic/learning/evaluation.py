@@ -81,3 +81,46 @@ def cross_validated_metrics(
     predicted = classes[proba[:n].argmax(axis=1)]
     present = [str(c) for c in np.unique(labels)]
     return classification_metrics(labels, predicted, present)
+
+
+def reliability(
+    policy: ImitationPolicy,
+    X: NDArray[np.float64],
+    y: Sequence[str] | NDArray[np.str_],
+    bins: int = 10,
+) -> dict[str, Any] | None:
+    """How far the confidence of the top suggestion is from how often it is right.
+
+    Returns the expected calibration error (the turn-weighted mean |accuracy − confidence|
+    over equal-width confidence bins) and the bins themselves (the reliability curve);
+    None without data. Measured on turns the policy did not train on, it says whether
+    "92%" beside a suggestion means the wizard picks it 92% of the time.
+    """
+    labels = np.asarray([str(v) for v in y])
+    if labels.size == 0:
+        return None
+    proba = policy.predict_proba(np.asarray(X, dtype=np.float64))
+    confidence = proba.max(axis=1)
+    correct = policy.classes_[proba.argmax(axis=1)] == labels
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    which = np.clip(np.searchsorted(edges, confidence, side="right") - 1, 0, bins - 1)
+    rows = []
+    ece = 0.0
+    for b in range(bins):
+        inside = which == b
+        count = int(inside.sum())
+        if count == 0:
+            continue
+        mean_conf = float(confidence[inside].mean())
+        accuracy = float(correct[inside].mean())
+        ece += count / labels.size * abs(accuracy - mean_conf)
+        rows.append(
+            {
+                "low": float(edges[b]),
+                "high": float(edges[b + 1]),
+                "turns": count,
+                "confidence": mean_conf,
+                "accuracy": accuracy,
+            }
+        )
+    return {"ece": float(ece), "turns": int(labels.size), "bins": rows}

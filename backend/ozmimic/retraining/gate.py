@@ -41,6 +41,19 @@ def held_out_accuracy(policy: Any, model: Any, dialogs: Sequence[Any]) -> float 
     return None if math.isnan(accuracy) else accuracy
 
 
+def held_out_calibration(policy: Any, model: Any, dialogs: Sequence[Any]) -> dict[str, Any] | None:
+    """Reliability of the policy's confidence on the held-out dialogs (see
+    ``learning.evaluation.reliability``); None when nothing is labeled."""
+    from ozmimic.belief import BeliefTracker
+    from ozmimic.learning.dataset import build_dataset
+    from ozmimic.learning.evaluation import reliability
+
+    if policy is None or not dialogs:
+        return None
+    data = build_dataset(BeliefTracker(model), dialogs)
+    return reliability(policy, data.X, data.y)
+
+
 def decide(
     candidate: Any,
     active_policy: Any | None,
@@ -80,4 +93,49 @@ def decide(
         True,
         f"held-out accuracy {candidate_accuracy:.3f} vs {active_accuracy:.3f} "
         f"(version {active_id}), within tolerance {tolerance:.3f}",
+    )
+
+
+@dataclass(frozen=True)
+class ThetaChoice:
+    """Which θ a new policy acts under: the one its wizards saw, or EM's new estimate.
+
+    The policy is trained on the φ the wizards saw, so the θ they saw is the safe choice;
+    EM's θ is adopted only if, on the evaluation dialogs, the policy agrees with the
+    wizards at least as often when it sees beliefs built with it.
+    """
+
+    chosen: str  # "em" or "kept"
+    reason: str
+    kept_accuracy: float | None
+    em_accuracy: float | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def choose_theta(
+    policy: Any, kept: Any, learned: Any | None, dialogs: Sequence[Any]
+) -> ThetaChoice:
+    """``kept`` is the θ the wizards saw (the active one), ``learned`` EM's (or None)."""
+    if learned is None:
+        return ThetaChoice("kept", "θ not re-estimated (static retrain)", None, None)
+    kept_accuracy = held_out_accuracy(policy, kept, dialogs)
+    em_accuracy = held_out_accuracy(policy, learned, dialogs)
+    if kept_accuracy is None or em_accuracy is None:
+        return ThetaChoice(
+            "kept", "no evaluation dialog to compare the θs on", kept_accuracy, em_accuracy
+        )
+    if em_accuracy >= kept_accuracy:
+        return ThetaChoice(
+            "em",
+            f"EM's θ: agreement {em_accuracy:.3f} ≥ {kept_accuracy:.3f} under the θ shown",
+            kept_accuracy,
+            em_accuracy,
+        )
+    return ThetaChoice(
+        "kept",
+        f"the θ shown: EM's θ would lower agreement to {em_accuracy:.3f} from {kept_accuracy:.3f}",
+        kept_accuracy,
+        em_accuracy,
     )

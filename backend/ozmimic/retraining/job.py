@@ -29,7 +29,7 @@ from ozmimic.db.session import on_commit
 from ozmimic.domain import Domain
 from ozmimic.models import ModelVersion
 from ozmimic.models_registry.repository import ModelVersionRepository
-from ozmimic.retraining.gate import GateDecision, decide
+from ozmimic.retraining.gate import GateDecision, choose_theta, decide, held_out_calibration
 from ozmimic.retraining.lock import RetrainLock
 from ozmimic.retraining.repository import RetrainRepository
 from ozmimic.retraining.window import Window, build_window
@@ -158,6 +158,7 @@ class RetrainRunner:
         """
         started = time.perf_counter()
         from ozmimic.belief import DialogModel
+        from ozmimic.learning.config import SERVICE_LEARNING
         from ozmimic.learning.retrain import NotEnoughDataError, RetrainConfig, learn_model, retrain
         from ozmimic.policy import ImitationPolicy
 
@@ -189,16 +190,24 @@ class RetrainRunner:
             )
         base = DialogModel.from_dict(data.base_theta, self.domain)
         active_model = DialogModel.from_dict(data.active_theta, self.domain)
-        config = RetrainConfig(learn_model=False)
+        learning = SERVICE_LEARNING
         em_metrics: dict[str, Any] = {}
-        model = active_model  # the static variant keeps the active θ
-        if job.learn_model:
+        learned = None
+        if job.learn_model and learning.learn_model and len(window.people()):
             # EM uses no labels, so the held-out dialogs may inform θ; only the classifier
-            # must not see them.
-            model, em_metrics = learn_model(window.dialogs, base, RetrainConfig())
+            # must not see them. Teaching dialogs are θ's own samples: left out.
+            learned, em_metrics = learn_model(
+                window.people().dialogs, base, RetrainConfig.from_learning(learning)
+            )
         em_done = time.perf_counter()
         try:
-            result = retrain(train.dialogs, model, config)
+            # The labels keep the φ their wizards saw; where a turn has none (imported
+            # dialogs), φ is rebuilt under the θ the wizards see now.
+            result = retrain(
+                train.dialogs,
+                active_model,
+                RetrainConfig.from_learning(learning, learn_model=False),
+            )
         except NotEnoughDataError as error:
             return RetrainOutcome(
                 "failed",
@@ -206,6 +215,10 @@ class RetrainRunner:
                 n_dialogs=len(window),
             )
         fit_done = time.perf_counter()
+        theta = choose_theta(result.policy, active_model, learned, held_out.dialogs)
+        if theta.chosen == "em":
+            assert learned is not None
+            result.model = learned
         active_policy = (
             ImitationPolicy.from_dict(data.active_policy) if data.active_policy else None
         )
@@ -233,8 +246,15 @@ class RetrainRunner:
             "n_dialogs": len(window),
             "n_train_dialogs": len(train),
             "n_held_out_dialogs": len(held_out),
+            "n_teaching_dialogs": sum(window.teaching),
+            "train_dialog_ids": list(train.dialog_ids),
+            "held_out_dialog_ids": list(held_out.dialog_ids),
+            "theta_choice": theta.to_dict(),
             "held_out_accuracy": gate.candidate_accuracy,
             "active_held_out_accuracy": gate.active_accuracy,
+            "held_out_calibration": held_out_calibration(
+                result.policy, result.model, held_out.dialogs
+            ),
         }
         return Candidate(
             active_id=data.active_id,

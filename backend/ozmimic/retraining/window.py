@@ -1,17 +1,18 @@
-"""The data window of a retrain: the last H dialogs as LabeledDialogs, and the held-out split.
+"""The data window of a retrain: the last H dialogs as LabeledDialogs, and its splits.
 
-Labels are the stored teacher labels (the wizard's decisions, corrected or added in review);
-turns marked excluded stay in the dialog for EM but leave the classifier's data.
+Labels are the stored teacher labels (the wizard's decisions, corrected or added in review),
+each with the φ its wizard saw; turns marked excluded stay in the dialog for EM but leave
+the classifier's data. Teaching dialogs (visitor sampled from θ) train the classifier only.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from ozmimic.models import Dialog, Turn
-from ozmimic.models_registry.service import evidence_dict
+from ozmimic.models_registry.service import is_teaching_dialog, labeled_dialogs
 
 
 @dataclass
@@ -20,22 +21,39 @@ class Window:
 
     dialog_ids: list[int]
     dialogs: list[Any]  # ozmimic.learning.dataset.LabeledDialog
+    teaching: list[bool] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if not self.teaching:
+            self.teaching = [False] * len(self.dialogs)
 
     def __len__(self) -> int:
         return len(self.dialogs)
 
+    def _pick(self, keep: Sequence[bool]) -> Window:
+        rows = [i for i, k in enumerate(keep) if k]
+        return Window(
+            [self.dialog_ids[i] for i in rows],
+            [self.dialogs[i] for i in rows],
+            [self.teaching[i] for i in rows],
+        )
+
     def split(self, holdout_every: int) -> tuple[Window, Window]:
-        """(training, held-out): dialog ids divisible by ``holdout_every`` are held out.
+        """(training, held-out): dialog ids divisible by ``holdout_every`` are held out,
+        and so is no teaching dialog (it measures θ's own visitor, not a person).
 
         Splitting by id, not by position, keeps a dialog on the same side in every retrain,
         so the active policy was not trained on the held-out dialogs either.
         """
-        train, held = Window([], []), Window([], [])
-        for dialog_id, dialog in zip(self.dialog_ids, self.dialogs, strict=True):
-            side = held if holdout_every > 1 and dialog_id % holdout_every == 0 else train
-            side.dialog_ids.append(dialog_id)
-            side.dialogs.append(dialog)
-        return train, held
+        held = [
+            holdout_every > 1 and dialog_id % holdout_every == 0 and not teaching
+            for dialog_id, teaching in zip(self.dialog_ids, self.teaching, strict=True)
+        ]
+        return self._pick([not h for h in held]), self._pick(held)
+
+    def people(self) -> Window:
+        """The dialogs with a real visitor: what EM learns θ from."""
+        return self._pick([not t for t in self.teaching])
 
     def labeled_turns(self) -> int:
         return sum(
@@ -47,26 +65,11 @@ class Window:
 
 
 def build_window(dialogs: Sequence[Dialog], turns: Sequence[Turn]) -> Window:
-    """Observed turns of each dialog, in order; dialogs without one are left out."""
-    from ozmimic.belief import Evidence
-    from ozmimic.learning.dataset import LabeledDialog
-
-    by_dialog: dict[int, list[Turn]] = {}
-    for turn in turns:
-        if turn.act is not None and turn.observation:
-            by_dialog.setdefault(turn.dialog_id, []).append(turn)
-    window = Window([], [])
-    for dialog in dialogs:
-        observed = sorted(by_dialog.get(dialog.id, []), key=lambda t: t.turn)
-        if not observed:
-            continue
-        window.dialog_ids.append(dialog.id)
-        window.dialogs.append(
-            LabeledDialog(
-                acts=[str(t.act) for t in observed],
-                evidence=[Evidence.from_dict(evidence_dict(t.observation)) for t in observed],
-                labels=[t.label for t in observed],
-                excluded=[bool(t.excluded) for t in observed],
-            )
-        )
-    return window
+    """Reported turns of each dialog, in order; dialogs without one are left out."""
+    reported = {t.dialog_id for t in turns if t.act is not None and t.observation is not None}
+    kept = [d for d in dialogs if d.id in reported]
+    return Window(
+        [d.id for d in kept],
+        labeled_dialogs(kept, turns),
+        [is_teaching_dialog(d) for d in kept],
+    )
