@@ -49,16 +49,11 @@ def sample_dialogs(
     Acts come from `choose_act(rng, turn, previous_act)` (uniform over the dialog acts
     by default, so that every summary act is well represented).
     """
-    domain = model.domain
     rng = np.random.default_rng(seed)
-    choose = choose_act or uniform_acts(domain.system_act_names)
-    order = _topological(model)
-    action = domain.action_variable.name
-    # inverse-CDF draws: rng.choice(p=...) costs ~20 µs a call, this a fraction of it
-    cumulative = {name: np.cumsum(cpd, axis=-1) for name, cpd in model.cpds.items()}
+    choose = choose_act or uniform_acts(model.domain.system_act_names)
     result = []
     for _ in range(n_dialogs):
-        previous = {name: _draw(rng, np.cumsum(dist)) for name, dist in model.initial.items()}
+        visitor = ModelVisitor(model, rng)
         acts: list[str] = []
         evidence: list[Evidence | None] = []
         hidden: list[dict[str, str]] = []
@@ -66,26 +61,52 @@ def sample_dialogs(
         last: str | None = None
         for turn in range(1, n_turns + 1):
             act = choose(rng, turn, last)
-            current: dict[str, int] = {action: domain.summary_of(act) - 1}
-            for name in order:
-                var = domain.variables[name]
-                index = tuple(
-                    previous[p.removeprefix(PREVIOUS_PREFIX)]
-                    if p.startswith(PREVIOUS_PREFIX)
-                    else current[p]
-                    for p in var.parents
-                )
-                current[name] = _draw(rng, cumulative[name][index])
-            states = {n: domain.variables[n].states[i] for n, i in current.items() if n != action}
-            hidden.append({n: s for n, s in states.items() if domain.variables[n].is_hidden})
-            obs = {n: s for n, s in states.items() if domain.variables[n].kind == "observation"}
-            observed.append(obs)
+            evidence.append(visitor.respond(act))
             acts.append(act)
-            evidence.append(_as_evidence(obs))
-            previous = current
+            hidden.append(visitor.hidden)
+            observed.append(visitor.observed)
             last = act
         result.append(SampledDialog(DialogRecord(acts, evidence), hidden, observed))
     return result
+
+
+class ModelVisitor:
+    """A visitor drawn from θ, one turn at a time: the paper's section 4 step 3
+    ("generate more dialogs by sampling the model"), with the acts chosen by whoever is
+    driving (a wizard in the console's teaching mode, a scripted chooser in
+    `sample_dialogs`). `hidden` and `observed` are the states of the last turn."""
+
+    def __init__(self, model: DialogModel, rng: np.random.Generator) -> None:
+        self.model = model
+        self.rng = rng
+        self._order = _topological(model)
+        # inverse-CDF draws: rng.choice(p=...) costs ~20 µs a call, this a fraction of it
+        self._cumulative = {name: np.cumsum(cpd, axis=-1) for name, cpd in model.cpds.items()}
+        self._previous = {name: _draw(rng, np.cumsum(dist)) for name, dist in model.initial.items()}
+        self.hidden: dict[str, str] = {}
+        self.observed: dict[str, str] = {}
+
+    def respond(self, act: str) -> Evidence:
+        """Draw this turn's hidden and observed states after `act`; what the robot sees."""
+        domain = self.model.domain
+        action = domain.action_variable.name
+        current: dict[str, int] = {action: domain.summary_of(act) - 1}
+        for name in self._order:
+            var = domain.variables[name]
+            index = tuple(
+                self._previous[p.removeprefix(PREVIOUS_PREFIX)]
+                if p.startswith(PREVIOUS_PREFIX)
+                else current[p]
+                for p in var.parents
+            )
+            current[name] = _draw(self.rng, self._cumulative[name][index])
+        states = {n: domain.variables[n].states[i] for n, i in current.items() if n != action}
+        self.hidden = {n: s for n, s in states.items() if domain.variables[n].is_hidden}
+        self.observed = {
+            n: s for n, s in states.items() if domain.variables[n].kind == "observation"
+        }
+        self._previous = current
+        return _as_evidence(self.observed)
 
 
 def _draw(rng: np.random.Generator, cumulative: np.ndarray) -> int:

@@ -52,9 +52,15 @@ def start_demo_visitor(
     The robot talks to this server's own REST API with a robot token made for it (revoked
     when the demo ends), so the console sees exactly what a real robot causes. Its dialog
     opens right after this answer: poll `GET /api/v1/demo/visitors/{id}` for `dialog_id`.
+
+    `user_type: "model"` is the teaching mode (paper, section 4 step 3): the visitor is
+    sampled from the active version's θ, and the wizard's decisions on its dialog join the
+    teacher dataset, tagged `teaching` so that EM and every evaluation leave them out.
     """
     base_url = str(request.base_url).rstrip("/")
-    demo = _visitors(request, runtime).start(session, base_url, body, principal.label)
+    demo = _visitors(request, runtime).start(
+        session, base_url, body, principal.label, runtime.domain
+    )
     return demo.out()
 
 

@@ -6,7 +6,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-UserType = Literal["interested", "passive", "chatter", "mixture"]
+# "model": a visitor sampled from the active θ (teaching mode, paper section 4 step 3).
+UserType = Literal["interested", "passive", "chatter", "mixture", "model"]
 Mode = Literal["wizard", "dagger", "autonomous"]
 
 

@@ -14,9 +14,12 @@ import numpy as np
 from sqlalchemy.orm import Session, sessionmaker
 
 from ozmimic.auth import service as auth_service
-from ozmimic.belief import Evidence
+from ozmimic.belief import DialogModel, Evidence
+from ozmimic.belief.sampling import ModelVisitor
 from ozmimic.demo.schemas import DemoVisitorCreate, DemoVisitorOut
+from ozmimic.domain import Domain
 from ozmimic.errors import Conflict
+from ozmimic.models_registry.repository import ModelVersionRepository
 from ozmimic.sim.recognizer import Recognizer
 from ozmimic.sim.users import make_user
 
@@ -41,8 +44,9 @@ def observation_body(turn: int, evidence: Evidence) -> dict[str, Any]:
         body["user_act"] = [{"act": act, "p": p / total} for act, p in user_act.items()]
     elif user_act is not None:
         body["user_act"] = user_act
-    if data.get("attention") is not None:
-        body["attention"] = data["attention"]
+    for name in ("attention", "o_more", "o_quest"):
+        if data.get(name) is not None:
+            body[name] = data[name]
     return body
 
 
@@ -56,6 +60,8 @@ class DemoRobot:
     robot: str
     request: DemoVisitorCreate
     http_timeout: float = POLL_SECONDS + 30
+    # Teaching mode: the visitor is sampled from this θ instead of the rule-based simulator.
+    model: DialogModel | None = None
     dialog_id: int | None = None
     status: str = "starting"
     turns: int = 0
@@ -99,7 +105,11 @@ class DemoRobot:
         body: dict[str, Any] = {
             "robot": self.robot,
             "mode": self.request.mode,
-            "metadata": {"demo": True, "user_type": self.request.user_type},
+            "metadata": {
+                "demo": True,
+                "user_type": self.request.user_type,
+                **({"teaching": True} if self.model is not None else {}),
+            },
         }
         if self.request.beta is not None:
             body["beta"] = self.request.beta
@@ -121,8 +131,7 @@ class DemoRobot:
             return
         seed = self.request.seed if self.request.seed is not None else secrets.randbits(31)
         rng = np.random.default_rng(seed)
-        visitor = make_user(self.request.user_type, rng)
-        recognizer = Recognizer(rng)
+        respond = self._visitor(rng)
         path = f"/api/v1/dialogs/{self.dialog_id}"
         idle_since = time.monotonic()
         while not self.stop_event.is_set():
@@ -140,7 +149,7 @@ class DemoRobot:
             # The robot speaks; a stop request cuts the wait short.
             if self.stop_event.wait(self.request.pace_seconds):
                 break
-            evidence = recognizer.observe(visitor.respond(act), act)
+            evidence = respond(act)
             posted = http.post(
                 f"{path}/observations",
                 json=observation_body(turn, evidence),
@@ -153,6 +162,15 @@ class DemoRobot:
                 break
         self.status = "stopped" if self.stop_event.is_set() else "finished"
 
+    def _visitor(self, rng: np.random.Generator) -> Callable[[str], Evidence]:
+        """What the robot perceives after each act: θ's own visitor, or a simulated person
+        heard through the simulated recogniser."""
+        if self.model is not None:
+            return ModelVisitor(self.model, rng).respond
+        visitor = make_user(self.request.user_type, rng)
+        recognizer = Recognizer(rng)
+        return lambda act: recognizer.observe(visitor.respond(act), act)
+
 
 class DemoVisitors:
     """The demo robots of this process; each gets its own robot token, revoked at its end."""
@@ -163,7 +181,12 @@ class DemoVisitors:
         self._lock = threading.Lock()
 
     def start(
-        self, session: Session, base_url: str, request: DemoVisitorCreate, actor: str
+        self,
+        session: Session,
+        base_url: str,
+        request: DemoVisitorCreate,
+        actor: str,
+        domain: Domain | None = None,
     ) -> DemoRobot:
         """Make the robot's token in the caller's transaction and start the robot's thread.
 
@@ -184,7 +207,14 @@ class DemoVisitors:
         )
         session.flush()
         token_id = record.id
-        demo = DemoRobot(id=demo_id, base_url=base_url, token=token, robot=robot, request=request)
+        demo = DemoRobot(
+            id=demo_id,
+            base_url=base_url,
+            token=token,
+            robot=robot,
+            request=request,
+            model=_active_model(session, domain) if request.user_type == "model" else None,
+        )
         demo.on_exit.append(lambda d: self._revoke(d, token_id, actor))
         with self._lock:
             self._robots[demo_id] = demo
@@ -213,3 +243,14 @@ class DemoVisitors:
                 auth_service.revoke_token(session, token_id, actor)
         except Exception as error:
             demo.error = demo.error or f"token not revoked: {error}"
+
+
+def _active_model(session: Session, domain: Domain | None) -> DialogModel:
+    if domain is None:
+        raise Conflict("teaching mode needs the server's domain", field="user_type")
+    versions = ModelVersionRepository(session)
+    active_id = versions.active_id()
+    active = versions.get(active_id) if active_id is not None else None
+    if active is None:
+        raise Conflict("no active model version to sample a visitor from", field="user_type")
+    return DialogModel.from_dict(active.theta, domain)

@@ -161,3 +161,24 @@ def test_running_demo_visitors_are_bounded_and_a_stopped_one_frees_its_place(
         again = client.post("/api/v1/demo/visitors", json={"user_type": "chatter"})
         assert again.status_code == 202, again.text
         client.delete(f"/api/v1/demo/visitors/{again.json()['id']}")
+
+
+def test_a_teaching_visitor_is_sampled_from_theta_and_its_dialog_is_tagged(
+    server: DemoServer,
+) -> None:
+    """Teaching mode (paper, section 4 step 3): θ's own visitor answers with the model's
+    observation variables, and the dialog says it is a teaching dialog."""
+    wizard = _as(server, server.credentials.wizard_token)
+    demo = _start(wizard, user_type="model", pace_seconds=0, seed=5)
+    assert demo["user_type"] == "model" and demo["status"] == "running", demo
+    acts = ["present", "offer_questions", "present", "end"]
+    for turn, act in enumerate(acts, start=1):
+        _decide(wizard, demo["dialog_id"], turn, act)
+        detail = _wait_for_turn(wizard, demo["dialog_id"], turn + 1)
+    assert detail["status"] == "ended"
+    assert detail["metadata"] == {"demo": True, "user_type": "model", "teaching": True}
+    for turn in detail["turns"]:
+        observation = turn["observation"]
+        # θ's observation variables, drawn as hard values, not a recogniser's n-best list
+        assert set(observation) == {"o_more", "o_quest", "attention"}, observation
+        assert isinstance(observation["attention"], bool)

@@ -205,3 +205,43 @@ def test_grouped_folds_need_two_groups() -> None:
     y = np.array([0, 1, 0, 1], dtype=np.int64)
     assert grouped_stratified_folds(y, np.zeros(4), 10, random_state=0) == []
     assert len(grouped_stratified_folds(y, np.array([0, 0, 1, 1]), 10, random_state=0)) == 2
+
+
+def test_model_selection_grouped_by_dialog_scores_candidates_on_unseen_dialogs() -> None:
+    """Each dialog's turns look alike and its act is arbitrary: folds over turns let a
+    model score by memorising a dialog it has seen, folds grouped by dialog cannot."""
+    rng = np.random.default_rng(0)
+    n_dialogs, turns = 30, 6
+    centres = rng.normal(size=(n_dialogs, 4))
+    X = np.repeat(centres, turns, axis=0) + rng.normal(scale=0.01, size=(n_dialogs * turns, 4))
+    acts = rng.choice(["present", "offer_more", "end"], size=n_dialogs)
+    y = np.repeat(acts, turns)
+    groups = np.repeat(np.arange(n_dialogs), turns)
+    by_turn = ImitationPolicy(estimator="random_forest", cv=3).fit(X, y)
+    by_dialog = ImitationPolicy(estimator="random_forest", cv=3).fit(X, y, groups=groups)
+    assert by_turn.cv_scores_["random_forest"] > 0.9
+    assert by_dialog.cv_scores_["random_forest"] < 0.6
+    with pytest.raises(ValueError, match="groups"):
+        ImitationPolicy(estimator="linear_svm").fit(X, y, groups=groups[:-1])
+
+
+def test_calibration_tempers_an_over_sure_forest_and_survives_a_round_trip() -> None:
+    rng = np.random.default_rng(1)
+    X = rng.normal(size=(300, 3))
+    # noisy labels: no estimator can be right much more than ~75% of the time
+    clean = np.where(X[:, 0] > 0, "present", "end")
+    flip = rng.random(300) < 0.25
+    y = np.where(flip, np.where(clean == "present", "end", "present"), clean)
+    raw = ImitationPolicy(estimator="random_forest", cv=3).fit(X, y)
+    tempered = ImitationPolicy(estimator="random_forest", cv=3, calibrate=True).fit(X, y)
+    test = rng.normal(size=(200, 3))
+    assert (
+        tempered.predict_proba(test).max(axis=1).mean() < raw.predict_proba(test).max(axis=1).mean()
+    )
+    assert np.array_equal(
+        tempered.predict(test), raw.predict(test)
+    )  # a temperature keeps the order
+    again = ImitationPolicy.from_dict(tempered.to_dict())
+    assert again.calibrate and np.array_equal(
+        again.predict_proba(test), tempered.predict_proba(test)
+    )
