@@ -104,6 +104,10 @@ export interface paths {
          *     The robot talks to this server's own REST API with a robot token made for it (revoked
          *     when the demo ends), so the console sees exactly what a real robot causes. Its dialog
          *     opens right after this answer: poll `GET /api/v1/demo/visitors/{id}` for `dialog_id`.
+         *
+         *     `user_type: "model"` is the teaching mode (paper, section 4 step 3): the visitor is
+         *     sampled from the active version's θ, and the wizard's decisions on its dialog join the
+         *     teacher dataset, tagged `teaching` so that EM and every evaluation leave them out.
          */
         post: operations["startDemoVisitor"];
         delete?: never;
@@ -1282,7 +1286,7 @@ export interface components {
              * @default interested
              * @enum {string}
              */
-            user_type?: "interested" | "passive" | "chatter" | "mixture";
+            user_type?: "interested" | "passive" | "chatter" | "mixture" | "model";
         };
         /** DemoVisitorOut */
         DemoVisitorOut: {
@@ -1319,7 +1323,7 @@ export interface components {
              * User Type
              * @enum {string}
              */
-            user_type: "interested" | "passive" | "chatter" | "mixture";
+            user_type: "interested" | "passive" | "chatter" | "mixture" | "model";
         };
         /** DialogCreate */
         DialogCreate: {
