@@ -7,8 +7,17 @@ export interface Me {
   role: string;
 }
 
-export const DEMO_USER_TYPES = ["interested", "passive", "chatter", "mixture"] as const;
+export const DEMO_USER_TYPES = ["interested", "passive", "chatter", "mixture", "model"] as const;
 export type DemoUserType = (typeof DEMO_USER_TYPES)[number];
+/** What each demo visitor is, as the launcher names it. */
+export const DEMO_USER_LABELS: Record<DemoUserType, string> = {
+  interested: "interested",
+  passive: "passive",
+  chatter: "chatter",
+  mixture: "mixture",
+  // Paper, section 4 step 3: dialogs sampled from θ reinforce the teacher policy.
+  model: "teaching: sampled from θ",
+};
 
 export interface DemoVisitor {
   dialogId: string;

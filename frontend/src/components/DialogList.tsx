@@ -1,5 +1,5 @@
 import { useState } from "preact/hooks";
-import { DEMO_USER_TYPES, type ConsoleApi, type DemoUserType, type DemoVisitor } from "../api/api";
+import { DEMO_USER_LABELS, DEMO_USER_TYPES, type ConsoleApi, type DemoUserType, type DemoVisitor } from "../api/api";
 import type { DialogSummary } from "../state/types";
 
 /** Robots and their open dialogs, live; several consoles may each watch another one. */
@@ -60,7 +60,7 @@ export function DemoVisitorLauncher({ api, onStarted }: { api: ConsoleApi; onSta
         <select value={userType} onChange={(e) => setUserType((e.target as HTMLSelectElement).value as DemoUserType)}>
           {DEMO_USER_TYPES.map((t) => (
             <option key={t} value={t}>
-              {t}
+              {DEMO_USER_LABELS[t]}
             </option>
           ))}
         </select>
