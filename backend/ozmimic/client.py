@@ -21,6 +21,7 @@ from typing import Any, TypeVar
 import httpx
 from pydantic import BaseModel
 
+from ozmimic.dialogs.codec import stored_observation, wire_observation
 from ozmimic.dialogs.schemas import (
     DecisionResult,
     DialogDetail,
@@ -203,14 +204,10 @@ class RobotClient(OzmimicClient):
         o_more: str | dict[str, float] | None = None,
         o_quest: str | dict[str, float] | None = None,
     ) -> ObservationResult:
-        body: dict[str, Any] = {"turn": turn}
-        if isinstance(user_act, dict):
-            body["user_act"] = [{"act": act, "p": p} for act, p in user_act.items()]
-        elif user_act is not None:
-            body["user_act"] = user_act
-        for name, value in (("attention", attention), ("o_more", o_more), ("o_quest", o_quest)):
-            if value is not None:
-                body[name] = value
+        observed = stored_observation(
+            user_act=user_act, attention=attention, o_more=o_more, o_quest=o_quest
+        )
+        body = wire_observation(turn, observed)
         response = self.request(
             "POST", f"/api/v1/dialogs/{dialog_id}/observations", json=body, idempotent=True
         )

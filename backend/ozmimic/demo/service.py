@@ -5,7 +5,7 @@ from __future__ import annotations
 import secrets
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,6 +17,7 @@ from ozmimic.auth import service as auth_service
 from ozmimic.belief import DialogModel, Evidence
 from ozmimic.belief.sampling import ModelVisitor
 from ozmimic.demo.schemas import DemoVisitorCreate, DemoVisitorOut
+from ozmimic.dialogs.codec import stored_of_evidence, wire_observation
 from ozmimic.domain import Domain
 from ozmimic.errors import Conflict
 from ozmimic.models_registry.repository import ModelVersionRepository
@@ -35,19 +36,8 @@ UNAUTHORISED_RETRY_SECONDS = 10.0
 
 
 def observation_body(turn: int, evidence: Evidence) -> dict[str, Any]:
-    """An `Evidence` as the robot contract's observation JSON (n-best dict → [{act, p}])."""
-    data = evidence.to_dict()
-    body: dict[str, Any] = {"turn": turn}
-    user_act = data.get("user_act")
-    if isinstance(user_act, Mapping):
-        total = sum(user_act.values())
-        body["user_act"] = [{"act": act, "p": p / total} for act, p in user_act.items()]
-    elif user_act is not None:
-        body["user_act"] = user_act
-    for name in ("attention", "o_more", "o_quest"):
-        if data.get(name) is not None:
-            body[name] = data[name]
-    return body
+    """An `Evidence` as the robot contract's observation JSON."""
+    return wire_observation(turn, stored_of_evidence(evidence))
 
 
 @dataclass

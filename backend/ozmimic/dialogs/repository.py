@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, fields
-from datetime import datetime
 from typing import Any, cast
 
 from sqlalchemy import Connection, Table, and_, bindparam, insert, null, select, update
 from sqlalchemy.orm import Session
 
 from ozmimic.db.base import aware, utcnow
+from ozmimic.dialogs.engine import DialogState, TurnState
 from ozmimic.models import Dialog, IdempotencyKey, Turn
 
 # Built once: every turn runs these, and building a statement costs more than running it.
@@ -28,58 +28,6 @@ _TURNS = cast(Table, Turn.__table__)
 _KEYS = cast(Table, IdempotencyKey.__table__)
 
 
-@dataclass(slots=True)
-class LoopDialog:
-    """The columns of a dialog that the turn loop reads (not an ORM instance: building
-    one, with its identity map entry and attribute state, costs more than the query)."""
-
-    id: int
-    robot: str
-    mode: str
-    beta: float
-    status: str
-    current_turn: int
-    seed: int
-    belief: dict[str, Any] | None = None  # read only for observations
-
-
-@dataclass(slots=True)
-class LoopTurn:
-    """The columns of the current turn that deciding and observing read."""
-
-    id: int
-    turn: int
-    opened_at: datetime
-    teacher_turn: bool | None
-    act: str | None
-    summary_act: int | None
-    speech_act: str | None
-    source: str | None
-    confidence: float | None
-    decided_by: str | None
-    label: str | None
-    suggestion: dict[str, Any] | None = None  # set on opening; the loop's read leaves it out
-
-    @classmethod
-    def opened(
-        cls,
-        number: int,
-        opened_at: datetime,
-        teacher_turn: bool,
-        suggestion: dict[str, Any] | None,
-    ) -> LoopTurn:
-        """A turn just opened (its id is set once inserted), undecided."""
-        return cls(
-            0, number, opened_at, teacher_turn, None, None, None, None, None, None, None, suggestion
-        )
-
-    def apply(self, values: dict[str, Any]) -> None:
-        """Mirror the written ``values`` that this view holds."""
-        for name, value in values.items():
-            if name in _LOOP_TURN_FIELDS:
-                setattr(self, name, value)
-
-
 @dataclass(frozen=True, slots=True)
 class StoredAnswer:
     """What an earlier request with the same Idempotency-Key was answered."""
@@ -89,17 +37,19 @@ class StoredAnswer:
     response: dict[str, Any]
 
 
-@dataclass(slots=True)
+@dataclass(frozen=True, slots=True)
 class TurnLoopState:
-    dialog: LoopDialog
-    turn: LoopTurn | None
+    """What the turn loop loads: the dialog, its current turn, the answer stored for the
+    request's idempotency key."""
+
+    dialog: DialogState
+    turn: TurnState | None
     answer: StoredAnswer | None
 
 
-_LOOP_DIALOG_COLUMNS = [f.name for f in fields(LoopDialog) if f.name != "belief"]
-_LOOP_TURN_COLUMNS = [f.name for f in fields(LoopTurn) if f.name != "suggestion"]
+_LOOP_DIALOG_COLUMNS = [f.name for f in fields(DialogState) if f.name != "belief"]
+_LOOP_TURN_COLUMNS = [f.name for f in fields(TurnState) if f.name != "suggestion"]
 _ANSWER_COLUMNS = [f.name for f in fields(StoredAnswer)]
-_LOOP_TURN_FIELDS = frozenset(_LOOP_TURN_COLUMNS)
 
 
 @functools.cache
@@ -132,14 +82,11 @@ _LOCK_DIALOG = (
 
 def _loop_state(row: Any, belief: bool, answer: bool) -> TurnLoopState:
     n_dialog, n_turn = len(_LOOP_DIALOG_COLUMNS), len(_LOOP_TURN_COLUMNS)
-    dialog = LoopDialog(*row[:n_dialog])
-    if belief:
-        dialog.belief = row[-1]
-    turn_values = row[n_dialog : n_dialog + n_turn]
+    dialog = DialogState(*row[:n_dialog], *([row[-1]] if belief else []))
+    turn_id, number, opened_at, *rest = row[n_dialog : n_dialog + n_turn]
     turn = None
-    if turn_values[0] is not None:
-        turn = LoopTurn(*turn_values)
-        turn.opened_at = aware(turn.opened_at)
+    if turn_id is not None:
+        turn = TurnState(turn_id, number, aware(opened_at), *rest)
     stored = None
     if answer:
         answer_values = row[n_dialog + n_turn : n_dialog + n_turn + len(_ANSWER_COLUMNS)]
@@ -254,13 +201,12 @@ class DialogRepository:
         assert inserted is not None
         return int(inserted[0])
 
-    def update_turn(self, turn: LoopTurn, **values: Any) -> None:
-        """Write ``values`` to the turn's row and mirror on ``turn`` those it holds."""
+    def update_turn(self, turn_id: int, values: dict[str, Any]) -> None:
+        """Write ``values`` (column values; None is SQL NULL) to the turn's row."""
         nulls = frozenset(name for name, value in values.items() if value is None)
         statement = _turn_update_statement(frozenset(values), nulls)
         params = {f"new_{name}": value for name, value in values.items() if value is not None}
-        self._core().execute(statement, {"turn_id": turn.id, **params})
-        turn.apply(values)
+        self._core().execute(statement, {"turn_id": turn_id, **params})
 
     def turn(self, dialog_id: int, turn: int) -> Turn | None:
         return self.session.scalar(_TURN, {"dialog_id": dialog_id, "turn": turn})
@@ -277,7 +223,7 @@ class DialogRepository:
         )
         return list(self.session.scalars(query))
 
-    def advance(self, dialog_id: int, from_turn: int, **values: Any) -> bool:
+    def advance(self, dialog_id: int, from_turn: int, values: dict[str, Any]) -> bool:
         """Compare-and-set on the current turn: False if another request moved it first."""
         statement = _advance_statement(frozenset(values))
         params = {f"new_{name}": value for name, value in values.items()}

@@ -9,6 +9,8 @@ from sqlalchemy.orm import Session
 
 from ozmimic.auth.repository import AuditRepository
 from ozmimic.db.session import on_commit
+from ozmimic.dialogs.codec import evidence_fields as evidence_dict  # noqa: F401 (its old home)
+from ozmimic.dialogs.codec import evidence_of
 from ozmimic.domain import Domain
 from ozmimic.errors import Conflict, NotFound
 from ozmimic.models import Dialog, ModelVersion, Turn
@@ -130,18 +132,6 @@ def activate(session: Session, runtime: Runtime, version_id: int, actor: str) ->
     return version_info(row, version_id)
 
 
-def evidence_dict(observation: dict[str, Any] | None) -> dict[str, Any]:
-    """The stored robot observation in ``Evidence.from_dict`` form."""
-    if not observation:
-        return {}
-    data = {
-        k: v for k, v in observation.items() if k in {"user_act", "attention", "o_more", "o_quest"}
-    }
-    if isinstance(data.get("user_act"), list):
-        data["user_act"] = {item["act"]: item["p"] for item in data["user_act"]}
-    return data
-
-
 def is_teaching_dialog(dialog: Dialog) -> bool:
     """A dialog whose visitor was sampled from θ (the console's teaching mode, paper
     section 4 step 3): its labels teach the classifier, but its observations are θ's
@@ -159,13 +149,12 @@ def labeled_dialog(turns: Sequence[Turn]) -> Any:
     """
     import numpy as np
 
-    from ozmimic.belief import Evidence
     from ozmimic.learning.dataset import LabeledDialog
 
     observed = [t for t in sorted(turns, key=lambda t: t.turn) if is_reported(t)]
     return LabeledDialog(
         acts=[str(t.act) for t in observed],
-        evidence=[Evidence.from_dict(evidence_dict(t.observation)) for t in observed],
+        evidence=[evidence_of(t.observation) for t in observed],
         labels=[t.label for t in observed],
         excluded=[bool(t.excluded) for t in observed],
         shown=[

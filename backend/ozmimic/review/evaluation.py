@@ -14,11 +14,12 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from ozmimic.db.base import aware
+from ozmimic.dialogs.codec import evidence_of
 from ozmimic.errors import Conflict, InvalidInput, NotFound
 from ozmimic.models import Dialog, ModelVersion, Turn
 from ozmimic.models_registry.cache import LoadedModel, build_loaded_model
 from ozmimic.models_registry.repository import ModelVersionRepository
-from ozmimic.models_registry.service import evidence_dict, labeled_dialogs
+from ozmimic.models_registry.service import labeled_dialogs
 from ozmimic.review.repository import DialogFilter, ReviewRepository
 from ozmimic.review.schemas import (
     AccuracyHistory,
@@ -70,7 +71,7 @@ class Evaluator:
     ) -> Counterfactual:
         """What version `version_id`'s policy (or a scripted teacher) would have suggested
         at each turn, on b_{t-1} re-filtered with that version's θ."""
-        from ozmimic.belief import Evidence, ImpossibleEvidenceError
+        from ozmimic.belief import ImpossibleEvidenceError
         from ozmimic.policy import get_teacher
 
         dialog = self.repo.dialog(dialog_id)
@@ -91,7 +92,7 @@ class Evaluator:
             )
         turns = self.repo.turns(dialog.id)
         observed = observed_prefix(turns)
-        evidence = [Evidence.from_dict(evidence_dict(t.observation)) for t in observed]
+        evidence = [evidence_of(t.observation) for t in observed]
         try:
             posteriors = loaded.tracker.filter([str(t.act) for t in observed], evidence)
         except ImpossibleEvidenceError as error:

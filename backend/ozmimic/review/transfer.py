@@ -22,7 +22,14 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from ozmimic.db.base import aware, utcnow
-from ozmimic.dialogs.service import marginals_json
+from ozmimic.dialogs.codec import (
+    OBSERVATION_FIELDS,
+    CellError,
+    csv_cells,
+    evidence_of,
+    stored_of_csv,
+)
+from ozmimic.dialogs.engine import marginals_json
 from ozmimic.errors import InvalidInput
 from ozmimic.models import AnnotationEvent, Dialog, DialogNote, DialogTag, Turn
 from ozmimic.models_registry.cache import LoadedModel
@@ -67,7 +74,6 @@ TURN_FIELDS = [
 TURN_TIMES = ("opened_at", "decided_at", "label_at", "observed_at")
 EVENT_FIELDS = ["turn", "field", "old_value", "new_value", "old_by", "actor", "reason"]
 EVENT_TIMES = ("old_at", "at")
-OBSERVATION_COLUMNS = ("user_act", "attention", "o_more", "o_quest")
 TURN_CSV_COLUMNS = [
     "dialog_id",
     "robot",
@@ -84,7 +90,7 @@ TURN_CSV_COLUMNS = [
     "label",
     "label_by",
     "excluded",
-    *OBSERVATION_COLUMNS,
+    *OBSERVATION_FIELDS,
 ]
 
 
@@ -189,7 +195,6 @@ def export_turns_csv(session: Session, dialog_ids: list[int], domain: Any) -> It
         dialogs = {d.id: d for d in repo.dialogs(ids)}
         for turn in repo.turns_of(ids):
             dialog = dialogs[turn.dialog_id]
-            observation = turn.observation or {}
             suggestion = (turn.suggestion or {}).get("action")
             row: list[Any] = [
                 dialog.id,
@@ -208,9 +213,7 @@ def export_turns_csv(session: Session, dialog_ids: list[int], domain: Any) -> It
                 turn.label_by,
                 int(bool(turn.excluded)),
             ]
-            for column in OBSERVATION_COLUMNS:
-                value = observation.get(column)
-                row.append(json.dumps(value) if isinstance(value, list | dict) else value)
+            row += csv_cells(turn.observation)
             marginals = turn.marginals or {}
             row += [marginals.get(var, {}).get(state) for _, var, state in beliefs]
             writer.writerow(["" if v is None else v for v in row])
@@ -328,30 +331,10 @@ def import_jsonl(session: Session, lines: Iterable[str], domain: Any) -> ImportR
 
 
 def _csv_observation(row: dict[str, str], line: int) -> dict[str, Any]:
-    observation: dict[str, Any] = {}
-    for column in OBSERVATION_COLUMNS:
-        value = (row.get(column) or "").strip()
-        if not value:
-            continue
-        if column == "attention":
-            lowered = value.lower()
-            if lowered in {"true", "1", "yes"}:
-                observation[column] = True
-            elif lowered in {"false", "0", "no"}:
-                observation[column] = False
-            else:
-                try:
-                    observation[column] = float(value)
-                except ValueError as error:
-                    raise InvalidInput(
-                        f"row {line}: attention must be true/false or a probability",
-                        field="file",
-                    ) from error
-        elif value.startswith(("{", "[")):
-            observation[column] = json.loads(value)
-        else:
-            observation[column] = value
-    return observation
+    try:
+        return stored_of_csv(row)
+    except CellError as error:
+        raise InvalidInput(f"row {line}: {error}", field="file") from error
 
 
 def import_woz_csv(
@@ -360,7 +343,7 @@ def import_woz_csv(
     """Plain WoZ logs (columns: dialog, turn, act, user_act, attention, o_more, o_quest and
     optionally label, robot): each dialog is filtered with `loaded`'s θ, the wizard's act
     is its teacher label unless a label column says otherwise."""
-    from ozmimic.belief import Evidence, ImpossibleEvidenceError
+    from ozmimic.belief import ImpossibleEvidenceError
 
     reader = csv.DictReader(io.StringIO(text))
     required = {"dialog", "turn", "act"}
@@ -384,9 +367,7 @@ def import_woz_csv(
                     if value not in domain.system_act_names:
                         raise InvalidInput(f"row {line}: unknown act {value!r}", field="file")
                 observation = _csv_observation(row, line)
-                evidence = Evidence.from_dict(
-                    {k: v for k, v in observation.items() if k in OBSERVATION_COLUMNS}
-                )
+                evidence = evidence_of(observation)
                 turn = Turn(
                     turn=number,
                     opened_at=utcnow(),
