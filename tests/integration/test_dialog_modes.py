@@ -7,12 +7,15 @@ from collections.abc import Iterator
 
 import pytest
 from fastapi.testclient import TestClient
+from pydantic import TypeAdapter
 from tests.fixtures.app import Api, make_settings
 from tests.fixtures.database import sqlite_database
 from tests.fixtures.seeding import seed_accounts
 from tests.integration.helpers import run_dialog
 
 from ozmimic.app import create_app
+from ozmimic.events.bus import EVENT_TYPES, LiveEvent
+from ozmimic.events.schemas import LiveEventOut
 
 DEMONSTRATIONS = 8
 
@@ -115,3 +118,35 @@ def test_dagger_turns_follow_the_stored_beta_coin(
         if teacher:
             assert turn["act"] == turn["label"]
     assert {t["source"] for t in turns} == {"wizard", "policy"}
+
+
+def test_every_event_published_is_a_documented_live_event(
+    trained_api: Api, retrained: dict[str, object]
+) -> None:
+    """The stream's messages validate against the models /openapi.json documents (and the
+    console's types are generated from): every type, in every mode."""
+    bus = trained_api.client.app.state.runtime.bus  # type: ignore[attr-defined]
+    published: list[LiveEvent] = []
+    bus.add_forwarder(published.append)
+    try:
+        robot, wizard, admin = trained_api.robot, trained_api.wizard, trained_api.admin
+        run_dialog(robot, wizard, "robot-1", mode="dagger", beta=0.5, end_at=5, seed=3)
+        dialog = robot.post("/api/v1/dialogs", json={"robot": "robot-1", "mode": "autonomous"})
+        url = f"/api/v1/dialogs/{dialog.json()['id']}"
+        assert wizard.post(f"{url}/decisions", json={"turn": 1, "action": "end"}).is_success
+        assert wizard.put(f"{url}/turns/1/label", json={"label": "present"}).is_success
+        review = f"/api/v1/review/dialogs/{dialog.json()['id']}/turns/1"
+        assert admin.put(f"{review}/label", json={"label": "offer_more"}).is_success
+        assert admin.put(f"{review}/exclusion", json={"excluded": True}).is_success
+        assert robot.post(f"{url}/end", json={"reason": "test"}).is_success
+        version = retrained["version"]
+        assert isinstance(version, dict)
+        assert admin.post(f"/api/v1/models/{version['id']}/activate").is_success
+    finally:
+        bus.remove_forwarder(published.append)
+    documented = TypeAdapter(LiveEventOut)
+    for event in published:
+        documented.validate_python(event.to_json())
+    assert {e.type for e in published} == set(EVENT_TYPES)
+    sources = {e.payload["source"] for e in published if e.type == "decision"}
+    assert sources == {"wizard", "policy"}

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import ast
+import dataclasses
 import random
+import typing
 from dataclasses import dataclass, replace
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
 
 import pytest
+from pydantic import BaseModel
 
 from ozmimic.belief import BeliefTracker, DialogModel, Evidence
 from ozmimic.dialogs import codec, engine
@@ -25,6 +28,8 @@ from ozmimic.dialogs.engine import (
 )
 from ozmimic.domain import Domain, load_domain
 from ozmimic.errors import Conflict, InvalidInput
+from ozmimic.events.bus import EVENT_TYPES
+from ozmimic.events.schemas import LiveEventOut, TruncatedPayload
 
 PACKAGE = Path(__file__).resolve().parents[2] / "backend" / "ozmimic"
 NOW = datetime(2025, 1, 2, 3, 4, 5, tzinfo=UTC)
@@ -280,3 +285,25 @@ def test_engine_and_codec_import_no_web_framework_and_no_database(module: str) -
         root = name.split(".")[0]
         assert root not in {"fastapi", "starlette", "sqlalchemy", "pydantic"}, name
         assert root != "ozmimic" or name.startswith(allowed), name
+
+
+# ---- the live events ---------------------------------------------------------------------------
+def _documented_payloads() -> dict[str, type[BaseModel]]:
+    """Each documented event type's payload model (the one that is not the truncated one)."""
+    payloads = {}
+    for event in typing.get_args(LiveEventOut.model_fields["root"].annotation):
+        (kind,) = typing.get_args(event.model_fields["type"].annotation)
+        payload = event.model_fields["payload"].annotation
+        (payloads[kind],) = set(typing.get_args(payload) or (payload,)) - {TruncatedPayload}
+    return payloads
+
+
+def test_the_bus_publishes_the_documented_types_and_the_engine_their_payloads() -> None:
+    documented = _documented_payloads()
+    assert set(documented) == set(EVENT_TYPES)
+    announcements = typing.get_args(engine.Announcement)
+    for announcement in announcements:
+        model = documented[announcement.EVENT]
+        sent = {f.name for f in dataclasses.fields(announcement)} - {"turn"}
+        required = {name for name, field in model.model_fields.items() if field.is_required()}
+        assert required <= sent <= set(model.model_fields), announcement

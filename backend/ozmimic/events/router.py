@@ -10,6 +10,7 @@ from fastapi import APIRouter, Header, Query, Request
 from sse_starlette import EventSourceResponse
 
 from ozmimic.auth.deps import People
+from ozmimic.events.schemas import LiveEventOut
 from ozmimic.runtime import RuntimeDep
 
 router = APIRouter(prefix="/api/v1", tags=["events"])
@@ -19,7 +20,12 @@ router = APIRouter(prefix="/api/v1", tags=["events"])
     "/events",
     operation_id="streamEvents",
     response_class=EventSourceResponse,
-    responses={200: {"content": {"text/event-stream": {}}, "description": "SSE stream"}},
+    responses={
+        200: {
+            "model": LiveEventOut,
+            "description": "SSE stream: each message's `data` is one LiveEventOut (JSON)",
+        }
+    },
 )
 async def stream_events(
     request: Request,

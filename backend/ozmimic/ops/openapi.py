@@ -44,6 +44,8 @@ EXTRA_STATUSES: dict[str, tuple[int, ...]] = {
     "exportModel": (404,),
     "createToken": (404,),
 }
+# The live event stream (Server-Sent Events).
+EVENT_STREAM = "streamEvents"
 # Operations whose path names a dialog: targets of the links from createDialog.
 DIALOG_ID = "dialog_id"
 
@@ -302,6 +304,29 @@ def _document_links(schema: dict[str, Any]) -> None:
     created["responses"]["201"]["links"] = links
 
 
+def _document_event_stream(schema: dict[str, Any]) -> None:
+    """The live stream's messages: SSE with an ``id`` and ``data``, the data one
+    ``LiveEventOut`` as JSON (FastAPI lists the route's model as a JSON body)."""
+    for _, _, operation in _operations(schema):
+        if operation.get("operationId") != EVENT_STREAM:
+            continue
+        answer = operation["responses"]["200"]
+        event = answer.pop("content")["application/json"]["schema"]
+        message = {
+            "type": "object",
+            "required": ["id", "data"],
+            "properties": {
+                "id": {"type": "string", "description": "Resume after it with Last-Event-ID"},
+                "data": {
+                    "type": "string",
+                    "contentMediaType": "application/json",
+                    "contentSchema": event,
+                },
+            },
+        }
+        answer["content"] = {"text/event-stream": {"itemSchema": message}}
+
+
 def document_api(app: FastAPI) -> None:
     """Wrap ``app.openapi`` so the document says what the API enforces and answers."""
     build = app.openapi
@@ -314,6 +339,7 @@ def document_api(app: FastAPI) -> None:
         _document_errors(schema)
         _document_requests(schema)
         _document_links(schema)
+        _document_event_stream(schema)
         app.openapi_schema = schema
         return schema
 

@@ -64,4 +64,13 @@ describe("adaptEvent", () => {
     expect(adaptEvent(null)).toBeNull();
     expect(adaptEvent({ payload: {} })).toBeNull();
   });
+
+  it("reads the activated version from version_id, and takes a truncated payload as empty", () => {
+    const activated = adaptEvent({ id: "1-2", type: "model.activated", dialog_id: null, turn: null, robot: null, at: 0, payload: { version_id: 4, previous: 3 } });
+    expect(activated).toEqual({ type: "model.activated", version: "4" });
+    const truncated = adaptEvent({ ...base, type: "observation", payload: { truncated: true } });
+    expect(truncated).toEqual({ type: "observation", dialogId: "7", turn: 3, observation: { userActs: [], attention: null }, belief: {}, suggestion: null, done: false });
+    // The service publishes no "mode" event.
+    expect(adaptEvent({ ...base, type: "mode", payload: { mode: "dagger" } })).toBeNull();
+  });
 });

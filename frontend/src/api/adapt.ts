@@ -103,24 +103,30 @@ export function adaptDomain(d: WireDomain): DomainView {
   };
 }
 
-interface WireEvent {
-  type?: unknown;
-  dialog_id?: unknown;
-  turn?: unknown;
-  robot?: unknown;
-  payload?: Record<string, unknown>;
+/** One message of the live stream, as the service's OpenAPI document types it. */
+export type WireEvent = Schemas["LiveEventOut"];
+export type WireEventType = WireEvent["type"];
+type Truncated = Schemas["TruncatedPayload"];
+
+/** A payload, or nothing of it when a relay between replicas had to truncate it (the
+ * console reloads what it missed on the next reconnect). Fields stay optional: the stream
+ * may come from a newer or older server. */
+function full<P extends object>(payload: P | Truncated | undefined): Partial<P> {
+  if (!payload || "truncated" in payload) return {};
+  return payload;
 }
+
+const text = (v: unknown): string | null => (typeof v === "string" ? v : null);
 
 /** A stream event → ConsoleEvent, or null for events the console does not use. */
 export function adaptEvent(raw: unknown): ConsoleEvent | null {
-  const e = raw as WireEvent;
+  const e = raw as WireEvent | null;
   if (!e || typeof e.type !== "string") return null;
-  const payload = e.payload ?? {};
   const dialogId = e.dialog_id === null || e.dialog_id === undefined ? "" : String(e.dialog_id);
-  const turn = asNumber(e.turn) ?? asNumber(payload["turn"]) ?? 0;
+  const turn = asNumber(e.turn) ?? 0;
   switch (e.type) {
     case "dialog.opened": {
-      const opened = (payload["dialog"] ?? payload) as Partial<WireDialog>;
+      const opened: Partial<WireDialog> = full(e.payload).dialog ?? {};
       return {
         type: "dialog.opened",
         dialogId,
@@ -135,47 +141,59 @@ export function adaptEvent(raw: unknown): ConsoleEvent | null {
     }
     case "dialog.ended":
       return { type: "dialog.ended", dialogId };
-    case "decision":
+    case "decision": {
+      const payload = full(e.payload);
       return {
         type: "decision",
         dialogId,
         turn,
-        action: String(payload["action"] ?? ""),
-        speechAct: typeof payload["speech_act"] === "string" ? payload["speech_act"] : null,
-        source: (payload["source"] as Source) ?? "wizard",
-        label: typeof payload["label"] === "string" ? payload["label"] : null,
-        executed: payload["executed"] !== false,
+        action: String(payload.action ?? ""),
+        speechAct: text(payload.speech_act),
+        source: (payload.source as Source) ?? "wizard",
+        label: text(payload.label),
+        executed: payload.executed !== false,
       };
-    case "observation":
+    }
+    case "observation": {
+      const payload = full(e.payload);
       return {
         type: "observation",
         dialogId,
         turn,
-        observation: adaptObservation(payload["observation"] as Record<string, unknown>) ?? { userActs: [], attention: null },
-        belief: (payload["belief"] ?? {}) as Belief,
-        suggestion: adaptSuggestion(payload["suggestion"] as WireSuggestion | null),
-        done: payload["done"] === true,
+        observation: adaptObservation(payload.observation) ?? { userActs: [], attention: null },
+        belief: (payload.belief ?? {}) as Belief,
+        // The next turn's suggestion comes as its own "suggestion" event.
+        suggestion: null,
+        done: payload.done === true,
       };
+    }
     case "label":
-      return { type: "label", dialogId, turn, label: typeof payload["label"] === "string" ? payload["label"] : null };
-    case "suggestion":
+      return { type: "label", dialogId, turn, label: text(full(e.payload).label) };
+    case "suggestion": {
+      const payload = full(e.payload);
       return {
         type: "suggestion",
         dialogId,
         turn,
-        suggestion: adaptSuggestion(payload["suggestion"] as WireSuggestion | null),
-        teacherTurn: typeof payload["teacher_turn"] === "boolean" ? payload["teacher_turn"] : null,
+        suggestion: adaptSuggestion(payload.suggestion),
+        teacherTurn: typeof payload.teacher_turn === "boolean" ? payload.teacher_turn : null,
       };
-    case "mode":
-      return {
-        type: "mode",
-        dialogId,
-        mode: (payload["mode"] as Mode) ?? "wizard",
-        beta: asNumber(payload["beta"]),
-      };
+    }
     case "model.activated":
-      return { type: "model.activated", version: String(payload["version"] ?? payload["id"] ?? "") };
+      return { type: "model.activated", version: String(full(e.payload).version_id ?? "") };
     default:
       return null;
   }
 }
+
+// Every type the service publishes: the compiler refuses a missing or an unknown one.
+const WIRE_EVENT_NAMES: Record<WireEventType, true> = {
+  "dialog.opened": true,
+  observation: true,
+  suggestion: true,
+  decision: true,
+  label: true,
+  "dialog.ended": true,
+  "model.activated": true,
+};
+export const WIRE_EVENT_TYPES = Object.keys(WIRE_EVENT_NAMES) as WireEventType[];

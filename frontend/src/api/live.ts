@@ -5,19 +5,13 @@
  * the console reloads what it may have missed and flushes its queued decisions.
  */
 import { reconnectDelay } from "../state/backoff";
+import { WIRE_EVENT_TYPES } from "./adapt";
 
 export type ConnectionState = "connecting" | "online" | "offline";
 
-export const STREAM_EVENT_TYPES = [
-  "dialog.opened",
-  "observation",
-  "suggestion",
-  "decision",
-  "label",
-  "mode",
-  "dialog.ended",
-  "model.activated",
-] as const;
+/** The service names no SSE `event:` (onmessage gets all); listening by type as well keeps
+ * the console working with a server that does. */
+export const STREAM_EVENT_TYPES = WIRE_EVENT_TYPES;
 
 export interface LiveStreamOptions {
   url: string;

@@ -1222,6 +1222,44 @@ export interface components {
             turn: number;
         };
         /**
+         * DecisionEvent
+         * @description The act of ``turn`` was decided (or, on a policy turn, the wizard labelled it).
+         */
+        DecisionEvent: {
+            /**
+             * At
+             * @description When it was published (Unix time, seconds)
+             */
+            at: number;
+            /**
+             * Dialog Id
+             * @description The dialog it is about (null: none)
+             */
+            dialog_id: number | null;
+            /**
+             * Id
+             * @description `<boot>-<sequence>`; resume after it with Last-Event-ID
+             */
+            id: string;
+            /** Payload */
+            payload: components["schemas"]["DecisionPayload"] | components["schemas"]["TruncatedPayload"];
+            /**
+             * Robot
+             * @description The dialog's robot (null: none)
+             */
+            robot: string | null;
+            /**
+             * Turn
+             * @description The turn it is about (null: none)
+             */
+            turn: number | null;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "decision";
+        };
+        /**
          * DecisionIn
          * @description The wizard's (teacher's) choice for the current turn.
          */
@@ -1232,6 +1270,43 @@ export interface components {
             speech_act?: string | null;
             /** Turn */
             turn: number;
+        };
+        /** DecisionPayload */
+        DecisionPayload: {
+            /**
+             * Action
+             * @description The act that runs this turn
+             */
+            action: string;
+            /**
+             * Confidence
+             * @description The policy's, when it decided
+             */
+            confidence: number | null;
+            /**
+             * Decided By
+             * @description A person's name, or policy:v<version>
+             */
+            decided_by: string;
+            /**
+             * Executed
+             * @description False when the policy's act runs and this is a label
+             */
+            executed: boolean;
+            /**
+             * Label
+             * @description The teacher's label of the turn
+             */
+            label: string | null;
+            /**
+             * Source
+             * @enum {string}
+             */
+            source: "wizard" | "policy";
+            /** Speech Act */
+            speech_act: string | null;
+            /** Summary Act */
+            summary_act: number;
         };
         /** DecisionResult */
         DecisionResult: {
@@ -1414,6 +1489,95 @@ export interface components {
         DialogEndIn: {
             /** Reason */
             reason?: string | null;
+        };
+        /**
+         * DialogEndedEvent
+         * @description The dialog ended at ``turn``.
+         */
+        DialogEndedEvent: {
+            /**
+             * At
+             * @description When it was published (Unix time, seconds)
+             */
+            at: number;
+            /**
+             * Dialog Id
+             * @description The dialog it is about (null: none)
+             */
+            dialog_id: number | null;
+            /**
+             * Id
+             * @description `<boot>-<sequence>`; resume after it with Last-Event-ID
+             */
+            id: string;
+            /** Payload */
+            payload: components["schemas"]["DialogEndedPayload"] | components["schemas"]["TruncatedPayload"];
+            /**
+             * Robot
+             * @description The dialog's robot (null: none)
+             */
+            robot: string | null;
+            /**
+             * Turn
+             * @description The turn it is about (null: none)
+             */
+            turn: number | null;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "dialog.ended";
+        };
+        /** DialogEndedPayload */
+        DialogEndedPayload: {
+            /**
+             * Reason
+             * @description end_act, requested, or the reason the request gave
+             */
+            reason: string;
+        };
+        /**
+         * DialogOpenedEvent
+         * @description A dialog was opened; its first turn is current.
+         */
+        DialogOpenedEvent: {
+            /**
+             * At
+             * @description When it was published (Unix time, seconds)
+             */
+            at: number;
+            /**
+             * Dialog Id
+             * @description The dialog it is about (null: none)
+             */
+            dialog_id: number | null;
+            /**
+             * Id
+             * @description `<boot>-<sequence>`; resume after it with Last-Event-ID
+             */
+            id: string;
+            /** Payload */
+            payload: components["schemas"]["DialogOpenedPayload"] | components["schemas"]["TruncatedPayload"];
+            /**
+             * Robot
+             * @description The dialog's robot (null: none)
+             */
+            robot: string | null;
+            /**
+             * Turn
+             * @description The turn it is about (null: none)
+             */
+            turn: number | null;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "dialog.opened";
+        };
+        /** DialogOpenedPayload */
+        DialogOpenedPayload: {
+            /** @description The answer of POST /api/v1/dialogs */
+            dialog: components["schemas"]["DialogOut"];
         };
         /** DialogOut */
         DialogOut: {
@@ -1651,6 +1815,44 @@ export interface components {
             /** Suggested Turns */
             suggested_turns: number;
         };
+        /**
+         * LabelEvent
+         * @description The teacher label of ``turn`` was set, changed or removed.
+         */
+        LabelEvent: {
+            /**
+             * At
+             * @description When it was published (Unix time, seconds)
+             */
+            at: number;
+            /**
+             * Dialog Id
+             * @description The dialog it is about (null: none)
+             */
+            dialog_id: number | null;
+            /**
+             * Id
+             * @description `<boot>-<sequence>`; resume after it with Last-Event-ID
+             */
+            id: string;
+            /** Payload */
+            payload: components["schemas"]["LabelPayload"] | components["schemas"]["TruncatedPayload"];
+            /**
+             * Robot
+             * @description The dialog's robot (null: none)
+             */
+            robot: string | null;
+            /**
+             * Turn
+             * @description The turn it is about (null: none)
+             */
+            turn: number | null;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "label";
+        };
         /** LabelIn */
         LabelIn: {
             /**
@@ -1666,6 +1868,24 @@ export interface components {
             /** Reason */
             reason?: string | null;
         };
+        /** LabelPayload */
+        LabelPayload: {
+            /**
+             * Excluded
+             * @description Sent when a review changed whether the turn trains
+             */
+            excluded?: boolean | null;
+            /**
+             * Label
+             * @description The teacher label now (null: removed)
+             */
+            label: string | null;
+        };
+        /**
+         * LiveEventOut
+         * @description One message of the live event stream.
+         */
+        LiveEventOut: components["schemas"]["DialogOpenedEvent"] | components["schemas"]["SuggestionEvent"] | components["schemas"]["DecisionEvent"] | components["schemas"]["ObservationEvent"] | components["schemas"]["LabelEvent"] | components["schemas"]["DialogEndedEvent"] | components["schemas"]["ModelActivatedEvent"];
         /** LoginRequest */
         LoginRequest: {
             /** Password */
@@ -1698,6 +1918,56 @@ export interface components {
              * @enum {string}
              */
             role: "robot" | "wizard" | "researcher" | "admin";
+        };
+        /**
+         * ModelActivatedEvent
+         * @description A model version became active (never relayed: each replica announces it).
+         */
+        ModelActivatedEvent: {
+            /**
+             * At
+             * @description When it was published (Unix time, seconds)
+             */
+            at: number;
+            /**
+             * Dialog Id
+             * @description The dialog it is about (null: none)
+             */
+            dialog_id: number | null;
+            /**
+             * Id
+             * @description `<boot>-<sequence>`; resume after it with Last-Event-ID
+             */
+            id: string;
+            payload: components["schemas"]["ModelActivatedPayload"];
+            /**
+             * Robot
+             * @description The dialog's robot (null: none)
+             */
+            robot: string | null;
+            /**
+             * Turn
+             * @description The turn it is about (null: none)
+             */
+            turn: number | null;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "model.activated";
+        };
+        /** ModelActivatedPayload */
+        ModelActivatedPayload: {
+            /**
+             * Previous
+             * @description The version active before (null: unknown)
+             */
+            previous: number | null;
+            /**
+             * Version Id
+             * @description The version that is active now
+             */
+            version_id: number;
         };
         /**
          * ModelExport
@@ -1823,6 +2093,44 @@ export interface components {
             turn: number | null;
         };
         /**
+         * ObservationEvent
+         * @description The robot reported o_turn; the belief is b_turn.
+         */
+        ObservationEvent: {
+            /**
+             * At
+             * @description When it was published (Unix time, seconds)
+             */
+            at: number;
+            /**
+             * Dialog Id
+             * @description The dialog it is about (null: none)
+             */
+            dialog_id: number | null;
+            /**
+             * Id
+             * @description `<boot>-<sequence>`; resume after it with Last-Event-ID
+             */
+            id: string;
+            /** Payload */
+            payload: components["schemas"]["ObservationPayload"] | components["schemas"]["TruncatedPayload"];
+            /**
+             * Robot
+             * @description The dialog's robot (null: none)
+             */
+            robot: string | null;
+            /**
+             * Turn
+             * @description The turn it is about (null: none)
+             */
+            turn: number | null;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "observation";
+        };
+        /**
          * ObservationIn
          * @description What the robot perceived after executing turn t's act (o_t).
          */
@@ -1847,6 +2155,30 @@ export interface components {
              * @description A user act, or an n-best list [{act, p}] summing to 1
              */
             user_act?: string | components["schemas"]["UserActProbability"][] | null;
+        };
+        /** ObservationPayload */
+        ObservationPayload: {
+            /**
+             * Belief
+             * @description Marginals of b_turn
+             */
+            belief: {
+                [key: string]: {
+                    [key: string]: number;
+                };
+            };
+            /**
+             * Done
+             * @description The turn's act ended the dialog
+             */
+            done: boolean;
+            /**
+             * Observation
+             * @description What the robot reported, as stored: its body without `turn`
+             */
+            observation: {
+                [key: string]: unknown;
+            };
         };
         /** ObservationResult */
         ObservationResult: {
@@ -2141,6 +2473,59 @@ export interface components {
             /** Ranking */
             ranking: components["schemas"]["RankedAct"][];
         };
+        /**
+         * SuggestionEvent
+         * @description ``turn`` became current, with the policy's suggestion for it.
+         */
+        SuggestionEvent: {
+            /**
+             * At
+             * @description When it was published (Unix time, seconds)
+             */
+            at: number;
+            /**
+             * Dialog Id
+             * @description The dialog it is about (null: none)
+             */
+            dialog_id: number | null;
+            /**
+             * Id
+             * @description `<boot>-<sequence>`; resume after it with Last-Event-ID
+             */
+            id: string;
+            /** Payload */
+            payload: components["schemas"]["SuggestionPayload"] | components["schemas"]["TruncatedPayload"];
+            /**
+             * Robot
+             * @description The dialog's robot (null: none)
+             */
+            robot: string | null;
+            /**
+             * Turn
+             * @description The turn it is about (null: none)
+             */
+            turn: number | null;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "suggestion";
+        };
+        /** SuggestionPayload */
+        SuggestionPayload: {
+            /**
+             * Decided
+             * @description The policy's act was executed at once
+             */
+            decided: boolean;
+            /** @description The policy's proposal (null: no policy) */
+            suggestion: components["schemas"]["Suggestion"] | null;
+            /**
+             * Teacher Turn
+             * @description The wizard's act runs this turn (else the policy's)
+             */
+            teacher_turn: boolean;
+        };
         /** SummaryActInfo */
         SummaryActInfo: {
             /** Description */
@@ -2305,6 +2690,18 @@ export interface components {
              * @description The owning person's id (null: a robot's token)
              */
             user_id: number | null;
+        };
+        /**
+         * TruncatedPayload
+         * @description What is left of a payload too large for PostgreSQL's NOTIFY, when the event was
+         *     published by another replica: reload what the event names.
+         */
+        TruncatedPayload: {
+            /**
+             * Truncated
+             * @constant
+             */
+            truncated: true;
         };
         /** TurnLabelIn */
         TurnLabelIn: {
@@ -4011,7 +4408,7 @@ export interface operations {
         };
         requestBody?: never;
         responses: {
-            /** @description SSE stream */
+            /** @description SSE stream: each message's `data` is one LiveEventOut (JSON) */
             200: {
                 headers: {
                     [name: string]: unknown;
