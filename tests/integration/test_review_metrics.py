@@ -108,34 +108,6 @@ def test_counterfactual_of_a_model_version_ranks_with_its_policy_on_its_theta(
     assert unknown.status_code == 422 and unknown.json()["field"] == "teacher"
 
 
-def test_version_metrics_equal_sklearn_on_the_same_turns(
-    trained: tuple[Api, list[int], dict[str, Any]],
-) -> None:
-    api, ids, export = trained
-    # A reviewer's correction must show up in the figures.
-    researcher(api).put(f"{REVIEW}/dialogs/{ids[2]}/turns/1/label", json={"label": "ask_repeat"})
-    body = researcher(api).get(f"{REVIEW}/metrics/versions/2")
-    assert body.status_code == 200, body.text
-    metrics = body.json()
-    ended = _ended(api)
-    features, truth = _labeled_examples(api, ended, export["theta"])
-    predicted = list(ImitationPolicy.from_dict(export["policy"]).predict(np.vstack(features)))
-    labels = metrics["labels"]
-    assert set(labels) == set(truth) | set(predicted)
-    assert metrics["n_turns"] == len(truth) and metrics["n_dialogs"] == len(ended)
-    precision, recall, _, support = precision_recall_fscore_support(
-        truth, predicted, labels=labels, zero_division=0
-    )
-    for i, act in enumerate(labels):
-        assert metrics["per_act"][act]["precision"] == pytest.approx(precision[i], abs=1e-12)
-        assert metrics["per_act"][act]["recall"] == pytest.approx(recall[i], abs=1e-12)
-        assert metrics["per_act"][act]["support"] == support[i]
-    assert metrics["confusion_matrix"] == confusion_matrix(truth, predicted, labels=labels).tolist()
-    assert metrics["accuracy"] == pytest.approx(np.mean(np.array(truth) == np.array(predicted)))
-    assert "cv" in metrics["stored"]
-    assert researcher(api).get(f"{REVIEW}/metrics/versions/1").status_code == 409
-
-
 def test_parameter_history_lists_every_learnable_entry_of_every_version(
     trained: tuple[Api, list[int], dict[str, Any]],
 ) -> None:
@@ -193,3 +165,52 @@ def test_accuracy_on_subsets_and_intervention_rate(
     assert points[0]["suggested_turns"] == 0 and points[0]["rate"] is None
     assert points[-1]["suggested_turns"] == len(suggested)
     assert points[-1]["overrides"] == len(overrides)
+
+
+# Last: it adds dialogs to the module's shared database.
+def test_version_metrics_equal_sklearn_on_the_dialogs_it_was_not_trained_on(
+    trained: tuple[Api, list[int], dict[str, Any]],
+) -> None:
+    api, ids, export = trained
+    later = record_dialogs(api, 3)  # dialogs that ran after version 2
+    # A reviewer's correction must show up in the figures.
+    researcher(api).put(f"{REVIEW}/dialogs/{later[0]}/turns/1/label", json={"label": "ask_repeat"})
+    body = researcher(api).get(f"{REVIEW}/metrics/versions/2")
+    assert body.status_code == 200, body.text
+    metrics = body.json()
+    trained_on = set(metrics["stored"]["train_dialog_ids"])
+    assert set(ids) <= trained_on and not trained_on & set(later)
+    unseen = [i for i in _ended(api) if i not in trained_on]
+    assert metrics["left_out_trained"] == len(_ended(api)) - len(unseen)
+    assert f"{len(unseen)} dialogs version 2 was not trained on" in metrics["evaluated_on"]
+    features, truth = _labeled_examples(api, unseen, export["theta"])
+    policy = ImitationPolicy.from_dict(export["policy"])
+    predicted = list(policy.predict(np.vstack(features)))
+    labels = metrics["labels"]
+    assert set(labels) == set(truth) | set(predicted)
+    assert metrics["n_turns"] == len(truth) and metrics["n_dialogs"] == len(unseen)
+    precision, recall, _, support = precision_recall_fscore_support(
+        truth, predicted, labels=labels, zero_division=0
+    )
+    for i, act in enumerate(labels):
+        assert metrics["per_act"][act]["precision"] == pytest.approx(precision[i], abs=1e-12)
+        assert metrics["per_act"][act]["recall"] == pytest.approx(recall[i], abs=1e-12)
+        assert metrics["per_act"][act]["support"] == support[i]
+    assert metrics["confusion_matrix"] == confusion_matrix(truth, predicted, labels=labels).tolist()
+    assert metrics["accuracy"] == pytest.approx(np.mean(np.array(truth) == np.array(predicted)))
+    # The reliability curve: the top suggestion's confidence against how often it is right.
+    proba = policy.predict_proba(np.vstack(features))
+    confidence, right = proba.max(axis=1), np.array(predicted) == np.array(truth)
+    calibration = metrics["calibration"]
+    assert calibration["turns"] == len(truth)
+    assert sum(b["turns"] for b in calibration["bins"]) == len(truth)
+    expected = sum(
+        b["turns"] / len(truth) * abs(b["accuracy"] - b["confidence"]) for b in calibration["bins"]
+    )
+    assert calibration["ece"] == pytest.approx(expected)
+    overall = sum(b["turns"] * b["confidence"] for b in calibration["bins"]) / len(truth)
+    assert overall == pytest.approx(confidence.mean()) and right.mean() == pytest.approx(
+        sum(b["turns"] * b["accuracy"] for b in calibration["bins"]) / len(truth)
+    )
+    assert "cv" in metrics["stored"]
+    assert researcher(api).get(f"{REVIEW}/metrics/versions/1").status_code == 409

@@ -18,11 +18,12 @@ from ozmimic.errors import Conflict, InvalidInput, NotFound
 from ozmimic.models import Dialog, ModelVersion, Turn
 from ozmimic.models_registry.cache import LoadedModel, build_loaded_model
 from ozmimic.models_registry.repository import ModelVersionRepository
-from ozmimic.models_registry.service import evidence_dict, labeled_dialogs
+from ozmimic.models_registry.service import evidence_dict, is_teaching_dialog, labeled_dialogs
 from ozmimic.review.repository import DialogFilter, ReviewRepository
 from ozmimic.review.schemas import (
     AccuracyHistory,
     ActMetrics,
+    Calibration,
     Counterfactual,
     CounterfactualTurn,
     InterventionHistory,
@@ -36,6 +37,15 @@ from ozmimic.runtime import Runtime
 
 # Evaluations read at most this many dialogs (the newest), so a page never takes minutes.
 MAX_EVALUATION_DIALOGS = 2000
+
+
+def trained_on(row: ModelVersion) -> set[int]:
+    """The dialogs a version's policy was trained on (all of its window for versions
+    stored before the split was recorded; none for a hand-crafted or imported one)."""
+    metrics = row.metrics or {}
+    if "train_dialog_ids" in metrics:
+        return {int(i) for i in metrics["train_dialog_ids"]}
+    return {int(i) for i in row.data_window or []}
 
 
 def observed_prefix(turns: Sequence[Turn]) -> list[Turn]:
@@ -136,6 +146,7 @@ class Evaluator:
         self, version_id: int, f: DialogFilter, limit: int = MAX_EVALUATION_DIALOGS
     ) -> VersionMetrics:
         from ozmimic.learning.dataset import build_dataset
+        from ozmimic.learning.evaluation import reliability
         from ozmimic.learning.retrain import classification_metrics
 
         row = self.versions.get(version_id)
@@ -144,15 +155,25 @@ class Evaluator:
         loaded = self._version(version_id)
         if loaded.policy is None:
             raise Conflict(f"model version {version_id} has no trained policy", field="version_id")
-        _dialogs, data = self._labeled(f, limit)
+        ids = self.repo.dialog_ids(f, limit)
+        trained = trained_on(row)
+        candidates = self.repo.dialogs(ids)
+        seen = sum(1 for d in candidates if d.id in trained)
+        teaching = sum(1 for d in candidates if d.id not in trained and is_teaching_dialog(d))
+        chosen = [d for d in candidates if d.id not in trained and not is_teaching_dialog(d)]
+        data = labeled_dialogs(chosen, self.repo.turns_of([d.id for d in chosen]))
         dataset = build_dataset(loaded.tracker, data)
         if len(dataset) == 0:
-            raise Conflict("the chosen dialogs have no labeled turn to evaluate on")
+            raise Conflict(
+                f"no labeled turn to evaluate version {version_id} on: the chosen dialogs "
+                f"are all ones it was trained on ({seen}) or teaching dialogs ({teaching})"
+            )
         predicted = loaded.policy.predict(dataset.X)
         present = {str(v) for v in dataset.y} | {str(v) for v in predicted}
         labels = [a for a in self.runtime.domain.system_act_names if a in present]
         labels += sorted(present - set(labels))
         metrics = classification_metrics(dataset.y, predicted, labels)
+        calibration = reliability(loaded.policy, dataset.X, dataset.y)
         return VersionMetrics(
             model_version_id=version_id,
             n_dialogs=len(data),
@@ -163,6 +184,14 @@ class Evaluator:
             accuracy=metrics["accuracy"],
             macro_f1=metrics["macro_f1"],
             stored=row.metrics or {},
+            evaluated_on=(
+                f"{len(data)} dialogs version {version_id} was not trained on (held out from "
+                f"its retrain, or ended after it); left out: {seen} it was trained on, "
+                f"{teaching} teaching dialogs"
+            ),
+            left_out_trained=seen,
+            left_out_teaching=teaching,
+            calibration=None if calibration is None else Calibration(**calibration),
         )
 
     # ---- Fig. 4 --------------------------------------------------------------------------------

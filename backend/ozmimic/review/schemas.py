@@ -173,8 +173,25 @@ class ActMetrics(BaseModel):
     support: int
 
 
+class ReliabilityBin(BaseModel):
+    low: float
+    high: float
+    turns: int
+    confidence: float = Field(description="mean confidence of the top suggestion in the bin")
+    accuracy: float = Field(description="how often the wizard chose that suggestion")
+
+
+class Calibration(BaseModel):
+    """How far the suggestions' confidence is from how often they are right."""
+
+    ece: float = Field(description="expected calibration error (turn-weighted |acc − conf|)")
+    turns: int
+    bins: list[ReliabilityBin]
+
+
 class VersionMetrics(BaseModel):
-    """Table 3 for one version: its policy on the chosen labeled turns, θ re-filtered."""
+    """Table 3 for one version: its policy on the labeled turns of the chosen dialogs it
+    was not trained on (teaching dialogs left out too), θ re-filtered."""
 
     model_version_id: int
     n_dialogs: int
@@ -185,6 +202,12 @@ class VersionMetrics(BaseModel):
     accuracy: float | None
     macro_f1: float | None
     stored: dict[str, Any] = Field(description="The metrics saved when the version was trained")
+    evaluated_on: str = Field(description="Which dialogs were scored, in words")
+    left_out_trained: int = Field(
+        description="Chosen dialogs left out: the version trained on them"
+    )
+    left_out_teaching: int = Field(description="Chosen dialogs left out: teaching dialogs")
+    calibration: Calibration | None = Field(description="Reliability curve and ECE")
 
 
 class ParameterSeries(BaseModel):

@@ -1178,6 +1178,21 @@ export interface components {
              */
             file: string;
         };
+        /**
+         * Calibration
+         * @description How far the suggestions' confidence is from how often they are right.
+         */
+        Calibration: {
+            /** Bins */
+            bins: components["schemas"]["ReliabilityBin"][];
+            /**
+             * Ece
+             * @description expected calibration error (turn-weighted |acc − conf|)
+             */
+            ece: number;
+            /** Turns */
+            turns: number;
+        };
         /** Counterfactual */
         Counterfactual: {
             /** Dialog Id */
@@ -1958,6 +1973,25 @@ export interface components {
              */
             status: "ready" | "not_ready";
         };
+        /** ReliabilityBin */
+        ReliabilityBin: {
+            /**
+             * Accuracy
+             * @description how often the wizard chose that suggestion
+             */
+            accuracy: number;
+            /**
+             * Confidence
+             * @description mean confidence of the top suggestion in the bin
+             */
+            confidence: number;
+            /** High */
+            high: number;
+            /** Low */
+            low: number;
+            /** Turns */
+            turns: number;
+        };
         /**
          * Replay
          * @description A dialog turn by turn, with everything the reviewer annotates.
@@ -2446,18 +2480,36 @@ export interface components {
         };
         /**
          * VersionMetrics
-         * @description Table 3 for one version: its policy on the chosen labeled turns, θ re-filtered.
+         * @description Table 3 for one version: its policy on the labeled turns of the chosen dialogs it
+         *     was not trained on (teaching dialogs left out too), θ re-filtered.
          */
         VersionMetrics: {
             /** Accuracy */
             accuracy: number | null;
+            /** @description Reliability curve and ECE */
+            calibration: components["schemas"]["Calibration"] | null;
             /**
              * Confusion Matrix
              * @description rows: teacher label, cols: policy
              */
             confusion_matrix: number[][];
+            /**
+             * Evaluated On
+             * @description Which dialogs were scored, in words
+             */
+            evaluated_on: string;
             /** Labels */
             labels: string[];
+            /**
+             * Left Out Teaching
+             * @description Chosen dialogs left out: teaching dialogs
+             */
+            left_out_teaching: number;
+            /**
+             * Left Out Trained
+             * @description Chosen dialogs left out: the version trained on them
+             */
+            left_out_trained: number;
             /** Macro F1 */
             macro_f1: number | null;
             /** Model Version Id */
