@@ -41,6 +41,17 @@ def test_jsonl_export_import_export_is_identical(api: Api, backend: str, tmp_pat
     assert [h["field"] for h in record["history"]] == ["label", "excluded", "tag_added"]
     assert record["turns"][0]["excluded"] is True and "id" not in record
 
+    # This instance's own export, imported back: every dialog is already here.
+    back = researcher(api).post(
+        f"{REVIEW}/import/jsonl",
+        files={"file": ("dialogs.jsonl", first.content, "application/x-ndjson")},
+    )
+    assert back.status_code == 200, back.text
+    assert back.json()["dialogs"] == 0
+    assert back.json()["skipped"] == [
+        f"line {n}: this instance recorded it: dialog {i}" for n, i in enumerate(ids, start=1)
+    ]
+
     with fresh_database(backend, tmp_path / "other") as other_url:
         other = seed_accounts(other_url)
         settings = make_settings(other_url)

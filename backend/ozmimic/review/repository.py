@@ -88,6 +88,20 @@ class ReviewRepository:
         """The dialog stored from the JSONL record with this digest, if any."""
         return self.session.scalar(select(Dialog.id).where(Dialog.import_digest == import_digest))
 
+    def dialogs_recorded_as(self, robot: str, created_at: Any, seed: int) -> list[Dialog]:
+        """Dialogs this instance recorded (not imported) with this robot, start and seed:
+        the candidates for a record that is this instance's own export."""
+        return list(
+            self.session.scalars(
+                select(Dialog).where(
+                    Dialog.robot == robot,
+                    Dialog.created_at == created_at,
+                    Dialog.seed == seed,
+                    Dialog.import_digest.is_(None),
+                )
+            )
+        )
+
     # ---- browsing ---------------------------------------------------------------------------
     def page(self, f: DialogFilter, before_id: int | None, limit: int) -> list[Any]:
         """One keyset page, newest first: rows with id < `before_id` (no OFFSET scans)."""

@@ -243,11 +243,27 @@ def record_digest(record: dict[str, Any]) -> str:
     return hashlib.sha256(canonical.encode()).hexdigest()
 
 
+def _recorded_here(repo: ReviewRepository, record: dict[str, Any]) -> int | None:
+    """The dialog of this instance the record was exported from, if any: same robot, start,
+    seed and executed acts (labels, tags and notes may have been edited since)."""
+    try:
+        created_at = _parse_time(record.get("created_at"), "created_at")
+        seed = int(record["seed"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    acts = [t.get("act") for t in record["turns"]]
+    for dialog in repo.dialogs_recorded_as(str(record.get("robot")), created_at, seed):
+        if [t.act for t in repo.turns(dialog.id)] == acts:
+            return dialog.id
+    return None
+
+
 def import_jsonl(session: Session, lines: Iterable[str], domain: Any) -> ImportResult:
     """Store every dialog of an export as new dialogs (new ids, no model version).
 
     A record imported before (by this or an earlier import) is skipped, not stored again:
-    importing the same file twice must not double a study's data."""
+    importing the same file twice must not double a study's data; nor is a dialog this
+    instance recorded itself (its own export imported back)."""
     repo = ReviewRepository(session)
     ids: list[int] = []
     skipped: list[str] = []
@@ -270,6 +286,10 @@ def import_jsonl(session: Session, lines: Iterable[str], domain: Any) -> ImportR
         earlier = repo.dialog_imported_as(digest)
         if earlier is not None:
             skipped.append(f"line {number}: already imported as dialog {earlier}")
+            continue
+        own = _recorded_here(repo, record)
+        if own is not None:
+            skipped.append(f"line {number}: this instance recorded it: dialog {own}")
             continue
         dialog = Dialog(
             **{f: record[f] for f in DIALOG_FIELDS},
