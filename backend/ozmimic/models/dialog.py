@@ -32,6 +32,10 @@ class Dialog(Base):
     created_by: Mapped[str] = mapped_column(String(128))
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     ended_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    # The robot's last request on this dialog (or its opening): silent too long is stale.
+    last_activity_at: Mapped[datetime | None] = mapped_column(
+        DateTime(timezone=True), nullable=True
+    )
     end_reason: Mapped[str | None] = mapped_column(String(32), nullable=True)
     # Set in the research workbench: retraining leaves the whole dialog out (EM and policy).
     excluded: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())

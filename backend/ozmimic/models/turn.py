@@ -14,6 +14,7 @@ from sqlalchemy import (
     UniqueConstraint,
 )
 from sqlalchemy.orm import Mapped, mapped_column
+from sqlalchemy.sql.expression import false
 
 from ozmimic.db.base import Base, utcnow
 
@@ -44,6 +45,15 @@ class Turn(Base):
     summary_act: Mapped[int | None] = mapped_column(Integer, nullable=True)
     speech_act: Mapped[str | None] = mapped_column(String(512), nullable=True)
     source: Mapped[str | None] = mapped_column(String(16), nullable=True)
+    # The mode in force when the act was decided, and who decided it (migration 0007):
+    # wizard | accept | deadline | policy | coin. Only wizard and accept are labels.
+    mode: Mapped[str | None] = mapped_column(String(16), nullable=True)
+    provenance: Mapped[str | None] = mapped_column(String(16), nullable=True)
+    # supervised: the proposal commits at this deadline unless decided or held first.
+    proposal_deadline: Mapped[datetime | None] = mapped_column(
+        DateTime(timezone=True), nullable=True, index=True
+    )
+    held: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
     confidence: Mapped[float | None] = mapped_column(Float, nullable=True)
     decided_by: Mapped[str | None] = mapped_column(String(128), nullable=True)
     decided_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
