@@ -61,6 +61,10 @@ class Settings(BaseSettings):
         ),
     )
     retrain_every_dialogs: int = Field(default=20, ge=0)  # E; 0: no dialog trigger
+    # supervised mode: a proposal's countdown unless the domain gives the act its own.
+    supervised_countdown_seconds: float = Field(default=3.0, gt=0, le=600)
+    # A dialog whose robot has been silent this long is marked stale (0: never).
+    stale_after_seconds: float = Field(default=600.0, ge=0)
     retrain_interval_minutes: float = Field(default=0.0, ge=0)  # 0: no time trigger
     retrain_check_seconds: float = Field(default=2.0, gt=0)  # how often E is checked
     # How long a thread may hold the GIL while others wait (Python's default: 5 ms). Every

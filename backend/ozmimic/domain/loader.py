@@ -140,6 +140,20 @@ class _DomainParser:
             shortcut = self.require(table, "shortcut", where, str)
             if len(shortcut) != 1:
                 raise self.fail(where, f"shortcut must be a single key, got {shortcut!r}")
+            supervised = table.get("supervised", "countdown")
+            if supervised not in ("countdown", "confirm"):
+                raise self.fail(
+                    where, f"supervised must be 'countdown' or 'confirm', got {supervised!r}"
+                )
+            countdown = table.get("countdown_seconds")
+            if countdown is not None and (
+                isinstance(countdown, bool)
+                or not isinstance(countdown, int | float)
+                or not 0 < countdown <= 600
+            ):
+                raise self.fail(
+                    where, f"countdown_seconds must be a number in (0, 600], got {countdown!r}"
+                )
             acts.append(
                 SystemAct(
                     name=name,
@@ -148,6 +162,8 @@ class _DomainParser:
                     label=str(table.get("label", name)),
                     shortcut=shortcut,
                     description=str(table.get("description", "")),
+                    supervised=str(supervised),
+                    countdown_seconds=None if countdown is None else float(countdown),
                 )
             )
         self.check_unique([act.name for act in acts], "system act")

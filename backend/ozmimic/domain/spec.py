@@ -35,6 +35,11 @@ class SystemAct:
     label: str
     shortcut: str
     description: str = ""
+    # Supervised autonomy: the server proposes the policy's act and commits it after a
+    # countdown (`countdown_seconds`; None: the settings' default) unless a wizard
+    # decides first; "confirm" acts (irreversible ones, like ending) wait for a wizard.
+    supervised: str = "countdown"
+    countdown_seconds: float | None = None
 
 
 @dataclass(frozen=True)

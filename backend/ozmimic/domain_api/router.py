@@ -34,6 +34,8 @@ def domain_info(domain: Domain) -> DomainInfo:
                 label=a.label,
                 shortcut=a.shortcut,
                 description=a.description,
+                supervised="confirm" if a.supervised == "confirm" else "countdown",
+                countdown_seconds=a.countdown_seconds,
             )
             for a in domain.system_acts
         ],

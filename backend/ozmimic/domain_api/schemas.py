@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel
+from typing import Literal
+
+from pydantic import BaseModel, Field
 
 
 class SystemActInfo(BaseModel):
@@ -13,6 +15,12 @@ class SystemActInfo(BaseModel):
     label: str
     shortcut: str
     description: str
+    supervised: Literal["countdown", "confirm"] = Field(
+        description="supervised mode: committed after a countdown, or only on a wizard's click"
+    )
+    countdown_seconds: float | None = Field(
+        description="this act's countdown in supervised mode (the server's setting when null)"
+    )
 
 
 class UserActInfo(BaseModel):

@@ -2188,6 +2188,11 @@ export interface components {
         SystemActInfo: {
             /** Action Class */
             action_class: string;
+            /**
+             * Countdown Seconds
+             * @description this act's countdown in supervised mode (the server's setting when null)
+             */
+            countdown_seconds: number | null;
             /** Description */
             description: string;
             /** Label */
@@ -2200,6 +2205,12 @@ export interface components {
             summary: number;
             /** Summary Name */
             summary_name: string;
+            /**
+             * Supervised
+             * @description supervised mode: committed after a countdown, or only on a wizard's click
+             * @enum {string}
+             */
+            supervised: "countdown" | "confirm";
         };
         /**
          * TabularCpdInfo

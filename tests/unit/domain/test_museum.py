@@ -138,3 +138,11 @@ def test_load_by_path_equals_load_by_name(museum) -> None:
     assert other.system_acts == museum.system_acts
     for name, var in museum.variables.items():
         assert np.array_equal(var.cpd, other.variables[name].cpd) or var.cpd is None
+
+
+def test_ending_needs_a_wizard_and_refusing_a_longer_look_in_supervised_mode(museum) -> None:
+    acts = {a.name: a for a in museum.system_acts}
+    assert acts["end"].supervised == "confirm"
+    assert acts["refuse_answer"].supervised == "countdown"
+    assert acts["refuse_answer"].countdown_seconds == 6.0
+    assert acts["present"].countdown_seconds is None  # the server's default

@@ -156,3 +156,16 @@ def test_not_toml(tmp_path: Path) -> None:
 def test_unknown_shipped_domain() -> None:
     with pytest.raises(DomainError, match=r"unknown domain 'zoo'.*museum"):
         load_domain("zoo")
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "expected"),
+    [
+        ('supervised = "confirm"', 'supervised = "maybe"', "supervised must be"),
+        ("countdown_seconds = 6", "countdown_seconds = 0", "countdown_seconds must be"),
+        ("countdown_seconds = 6", 'countdown_seconds = "6"', "countdown_seconds must be"),
+    ],
+)
+def test_supervised_settings_of_an_act(tmp_path: Path, old: str, new: str, expected: str) -> None:
+    message = rejected(write_variant(tmp_path, old, new))
+    assert expected in message and "system act" in message
