@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import os
 import time
+from typing import Any
 
 import pytest
 from playwright.sync_api import Page, expect
 from tests.e2e.conftest import ARTIFACTS, ROOT, log_in, open_console, robot_of, wizard_of
-from tests.e2e.helpers import LongPoll
+from tests.e2e.helpers import LongPoll, Rest
 from tests.fixtures.live_server import LiveServer
 
 pytestmark = pytest.mark.e2e
@@ -100,7 +101,7 @@ def test_override_with_a_reason_is_stored_with_the_label(page: Page, trained: Li
     expect(page.locator(".act-button[data-rank='suggested']").first).to_be_visible()
 
     page.locator(f".act-button[data-act='{other}']").first.click()
-    prompt = page.get_by_role("group", name=f"Why not {suggested}?")
+    prompt = page.get_by_role("group", name=f"Turn 1: why not {suggested}?")
     expect(prompt).to_be_visible()
     prompt.get_by_role("button", name="wrong time").click()
     expect(prompt.get_by_role("button", name="wrong time")).to_have_attribute(
@@ -186,3 +187,145 @@ def test_enter_accepts_the_suggestion(page: Page, trained: LiveServer) -> None:
     page.locator("body").press("Enter")
     action = poll.join()
     assert action is not None and action["action"] == suggested
+
+
+def _stored_turn(
+    rest: Rest, dialog_id: int, number: int, until: str | None = None
+) -> dict[str, Any]:
+    """Turn `number` as the service stores it (waiting up to 10 s for field `until` to be set)."""
+    deadline = time.monotonic() + 10
+    while True:
+        turns = rest.ok("GET", f"/api/v1/dialogs/{dialog_id}")["turns"]
+        turn = next(t for t in turns if t["turn"] == number)
+        if until is None or turn[until] or time.monotonic() > deadline:
+            return turn  # type: ignore[no-any-return]
+        time.sleep(0.1)
+
+
+def test_after_a_mouse_click_enter_sends_the_suggestion_not_the_focused_button(
+    page: Page, trained: LiveServer
+) -> None:
+    robot, wizard_rest = robot_of(trained), wizard_of(trained)
+    dialog = robot.open_dialog()
+    first = dialog["suggestion"]["action"]
+    patches: list[str] = []
+    page.on("request", lambda r: patches.append(r.url) if r.method == "PATCH" else None)
+    open_console(page, trained, dialog["id"])
+
+    # Turn 1: a mouse click on the suggested button; the panel takes the focus back.
+    clicked = page.locator(".act-button[data-rank='suggested']").first
+    button_id = clicked.get_attribute("data-button")
+    poll = LongPoll(robot, dialog["id"])
+    clicked.click()
+    action = poll.join()
+    assert action is not None and action["action"] == first
+    assert page.evaluate("document.activeElement.classList.contains('panel')")
+    robot.observe(dialog["id"], 1, user_act="affirm", attention=True)
+    expect(page.get_by_test_id("turn")).to_have_text("turn 2")
+
+    second = wizard_rest.ok("GET", f"/api/v1/dialogs/{dialog['id']}")["suggestion"]["action"]
+    assert second != first, "the teacher's script never repeats an act, nor should its policy"
+    expect(page.locator(".suggestion")).to_have_attribute("data-suggested", second)
+    expect(page.get_by_test_id("enter-hint")).to_contain_text(f"sends {second}")
+    expect(page.locator(f".act-button[data-enter][data-act='{second}']")).to_have_count(1)
+
+    # Turn 2: the old console's trap, the previous turn's button focused; Enter still accepts.
+    page.locator(f"[data-button='{button_id}']").focus()
+    poll = LongPoll(robot, dialog["id"])
+    page.keyboard.press("Enter")
+    action = poll.join()
+    assert action is not None and (action["turn"], action["action"]) == (2, second)
+    stored = _stored_turn(wizard_rest, dialog["id"], 2)
+    assert (stored["act"], stored["label"], stored["source"]) == (second, second, "wizard")
+    assert stored["suggestion"]["action"] == stored["label"], "stored as an override"
+    assert stored["label_reason"] is None
+    expect(page.locator(".timeline tr[data-turn='2']")).to_contain_text("accepted")
+    expect(page.get_by_role("group", name="Turn 2:")).to_have_count(0)
+
+    # Turn 3: a focused mode button is not re-clicked either (no PATCH, mode unchanged).
+    robot.observe(dialog["id"], 2, user_act="affirm", attention=True)
+    expect(page.get_by_test_id("turn")).to_have_text("turn 3")
+    third = wizard_rest.ok("GET", f"/api/v1/dialogs/{dialog['id']}")["suggestion"]["action"]
+    page.get_by_role("button", name="dagger", exact=True).focus()
+    poll = LongPoll(robot, dialog["id"])
+    page.keyboard.press("Enter")
+    action = poll.join()
+    assert action is not None and (action["turn"], action["action"]) == (3, third)
+    assert patches == []
+    assert wizard_rest.ok("GET", f"/api/v1/dialogs/{dialog['id']}")["mode"] == "wizard"
+
+
+def test_question_mark_shows_every_key(page: Page, server: LiveServer) -> None:
+    robot = robot_of(server)
+    dialog = robot.open_dialog()
+    open_console(page, server, dialog["id"])
+    keys = page.locator(".act-button kbd").all_inner_texts()
+    assert len(keys) > 10 and len(set(keys)) == len(keys)
+
+    page.keyboard.press("?")
+    keymap = page.get_by_role("dialog", name="Keyboard shortcuts")
+    expect(keymap).to_be_visible()
+    for key in ["Enter", "Esc", "?", *keys]:
+        expect(keymap.locator(f"tr[data-key='{key}']")).to_have_count(1)
+    expect(keymap.locator("tr[data-key]")).to_have_count(len(keys) + 3)
+    expect(keymap.locator("tr[data-key='Enter']")).to_contain_text("accept the suggestion")
+
+    page.keyboard.press("p")  # the key map is open: a button's key does nothing
+    page.keyboard.press("Escape")
+    expect(keymap).to_have_count(0)
+    page.wait_for_timeout(300)
+    assert robot.next_action(dialog["id"], wait=0) is None
+
+
+def test_the_override_prompt_names_its_turn_keeps_the_panel_still_and_takes_words(
+    page: Page, trained: LiveServer
+) -> None:
+    robot, wizard_rest = robot_of(trained), wizard_of(trained)
+    dialog = robot.open_dialog()
+    suggested = dialog["suggestion"]["action"]
+    other = "ask_repeat" if suggested != "ask_repeat" else "present"
+    open_console(page, trained, dialog["id"])
+    expect(page.locator(".act-button[data-rank='suggested']").first).to_be_visible()
+    panel = page.locator(".panel")
+    before = panel.bounding_box()
+
+    page.locator(f".act-button[data-act='{other}']").first.click()
+    prompt = page.get_by_role("group", name=f"Turn 1: why not {suggested}?")
+    expect(prompt).to_be_visible()
+    expect(prompt).to_contain_text(f"Turn 1: sent {other}, not the suggested {suggested}")
+    assert panel.bounding_box() == before, "the prompt moved the panel"
+
+    prompt.get_by_role("button", name="wrong time").click()
+    words = prompt.get_by_label("Reason for turn 1 in your words")
+    words.fill("the visitor was already leaving")
+    words.press("Enter")
+    stored = _stored_turn(wizard_rest, dialog["id"], 1, until="label_reason")
+    assert stored["label_reason"] == "wrong_time: the visitor was already leaving"
+    assert (stored["act"], stored["label"]) == (other, other)
+    expect(prompt.get_by_role("button", name="wrong time")).to_have_attribute(
+        "aria-pressed", "true"
+    )
+
+    # The next turn opens: the prompt still says which turn it is about ...
+    robot.observe(dialog["id"], 1, user_act="affirm", attention=True)
+    expect(page.get_by_test_id("turn")).to_have_text("turn 2")
+    expect(prompt).to_be_visible()
+    # ... and goes once the wizard has decided that next turn.
+    page.keyboard.press("Enter")
+    expect(prompt).to_have_count(0)
+    assert panel.bounding_box() == before
+    assert _stored_turn(wizard_rest, dialog["id"], 2, until="act")["act"] is not None
+
+
+def test_the_header_is_not_live_while_the_browser_is_offline(
+    page: Page, server: LiveServer
+) -> None:
+    log_in(page, server.url, server.wizard_username, server.wizard_password)
+    badge = page.locator(".app-header .connection")
+    expect(badge).to_have_text("● live")
+    page.context.set_offline(True)
+    expect(badge).to_have_attribute("data-connection", "offline")
+    expect(badge).not_to_contain_text("live")
+    page.context.set_offline(False)
+    expect(badge).to_have_attribute("data-connection", "online", timeout=15_000)
+    expect(badge).to_have_text("● live")

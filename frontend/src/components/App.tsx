@@ -29,6 +29,23 @@ export function App({ api }: { api: ConsoleApi }) {
   return <Routed api={api} me={me} onLogout={logout} />;
 }
 
+/** navigator.onLine, following the browser's online/offline events. */
+function useBrowserOnline(): boolean {
+  const [online, setOnline] = useState(() => navigator.onLine);
+  useEffect(() => {
+    const up = () => setOnline(true);
+    const down = () => setOnline(false);
+    window.addEventListener("online", up);
+    window.addEventListener("offline", down);
+    setOnline(navigator.onLine);
+    return () => {
+      window.removeEventListener("online", up);
+      window.removeEventListener("offline", down);
+    };
+  }, []);
+  return online;
+}
+
 /** The researcher's workbench lives under #/workbench; everything else is the console. */
 function Routed({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () => void }) {
   const [workbench, setWorkbench] = useState(() => isWorkbenchHash(window.location.hash));
@@ -46,6 +63,10 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
   const [dialogs, setDialogs] = useState<DialogSummary[]>([]);
   const [selected, setSelected] = useState<string | null>(dialogFromHash);
   const [connection, setConnection] = useState<ConnectionState>("connecting");
+  const browserOnline = useBrowserOnline();
+  // The stream's own state lags a lost network (no error until a read fails): the browser's
+  // offline event says it at once.
+  const shownConnection: ConnectionState = browserOnline ? connection : "offline";
   const [state, dispatch] = useReducer(dialogReducer, initialDialogState);
   const [queued, setQueued] = useState(0);
   const [notice, setNotice] = useState<string | null>(null);
@@ -193,9 +214,9 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
 
   return (
     <div class="app">
-      <header class="app-header">
+      <header class="app-header" data-native-keys>
         <h1>ozmimic</h1>
-        <ConnectionBadge state={connection} queued={queued} />
+        <ConnectionBadge state={connection} browserOnline={browserOnline} queued={queued} />
         <a href="#/workbench" class="workbench-link">
           Workbench
         </a>
@@ -220,7 +241,7 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
         <DialogConsole
           domain={domain}
           state={state}
-          connection={connection}
+          connection={shownConnection}
           initialBelief={initialBelief}
           notice={notice}
           canAct={me.role === "wizard" || me.role === "admin"}

@@ -7,15 +7,17 @@ import {
   type AutonomySettings,
 } from "../state/autonomy";
 import { canDecide, currentTurn, type DialogConsoleState } from "../state/dialogState";
-import { buttonForKey, shortcutMap } from "../state/panel";
+import { commandForKey, keyTargetOf } from "../state/keys";
+import { shortcutMap } from "../state/panel";
 import type { Belief, DomainView, Mode, PanelButtonView } from "../state/types";
 import { AutonomySettingsForm, Countdown } from "./Autonomy";
+import { KeyMap } from "./KeyMap";
 import { BeliefBars } from "./BeliefBars";
 import { BeliefTrajectory } from "./BeliefTrajectory";
 import { ModeSwitch } from "./ModeSwitch";
 import { OverridePrompt } from "./OverridePrompt";
 import { Panel } from "./Panel";
-import { Heard, SuggestionBox } from "./Status";
+import { EnterHint, Heard, SuggestionBox } from "./Status";
 import { Timeline } from "./Timeline";
 
 export interface DialogConsoleProps {
@@ -29,12 +31,6 @@ export interface DialogConsoleProps {
   onDecide: (button: PanelButtonView, auto: boolean) => void;
   onReason: (reason: string) => void;
   onMode: (mode: Mode, beta: number | null) => void;
-}
-
-function isTextField(target: EventTarget | null): boolean {
-  const el = target as HTMLElement | null;
-  if (!el) return false;
-  return el.tagName === "INPUT" || el.tagName === "TEXTAREA" || el.tagName === "SELECT" || el.isContentEditable;
 }
 
 /** Everything about the watched dialog: status, suggestion, panel, belief, timeline. */
@@ -73,50 +69,88 @@ export function DialogConsole({
     localStorage.setItem(autonomyStorageKey, JSON.stringify(next));
   };
 
+  const [keysShown, setKeysShown] = useState(false);
+  const keysShownRef = useRef(keysShown);
+  keysShownRef.current = keysShown;
+  const panelRef = useRef<HTMLElement>(null);
   const stateRef = useRef(state);
   stateRef.current = state;
   useEffect(() => {
     const onKey = (e: KeyboardEvent) => {
-      const current = stateRef.current.dialog;
-      if (!current || !canAct) return;
-      if (e.key === "Escape") {
-        setCancelledTurn(current.turn);
-        return;
-      }
-      if (e.key === "Enter" && !isTextField(e.target) && (e.target as HTMLElement | null)?.tagName !== "BUTTON") {
-        const suggested = current.suggestion && firstButtonOf(current.suggestion.action);
-        if (suggested && canDecide(stateRef.current)) {
-          e.preventDefault();
-          onDecide(suggested, false);
-        }
-        return;
-      }
-      const button = buttonForKey(keys, {
+      const command = commandForKey(keys, {
         key: e.key,
         ctrlKey: e.ctrlKey,
         metaKey: e.metaKey,
         altKey: e.altKey,
-        inTextField: isTextField(e.target),
+        repeat: e.repeat,
+        target: keyTargetOf(e.target),
+        keysShown: keysShownRef.current,
       });
-      if (button && canDecide(stateRef.current)) {
-        e.preventDefault();
-        onDecide(button, false);
+      if (!command) return;
+      const current = stateRef.current.dialog;
+      switch (command.kind) {
+        case "showKeys":
+        case "closeKeys":
+          e.preventDefault();
+          setKeysShown(command.kind === "showKeys");
+          if (command.kind === "closeKeys") panelRef.current?.focus({ preventScroll: true });
+          return;
+        case "hold":
+          if (current && canAct) setCancelledTurn(current.turn);
+          return;
+        case "swallow":
+          if (current && canAct) e.preventDefault();
+          return;
+        case "accept": {
+          if (!current || !canAct) return;
+          // Ours even when there is nothing to accept: a focused button must not be re-clicked.
+          e.preventDefault();
+          const suggested = current.suggestion && firstButtonOf(current.suggestion.action);
+          if (suggested && canDecide(stateRef.current)) onDecide(suggested, false);
+          return;
+        }
+        case "button":
+          if (!current || !canAct) return;
+          e.preventDefault();
+          if (canDecide(stateRef.current)) onDecide(command.button, false);
+          return;
       }
     };
-    document.addEventListener("keydown", onKey);
-    return () => document.removeEventListener("keydown", onKey);
+    // Capture: the console sees the key before the focused element acts on it.
+    window.addEventListener("keydown", onKey, true);
+    return () => window.removeEventListener("keydown", onKey, true);
   }, [keys, onDecide, firstButtonOf, canAct]);
+
+  const keyMap = keysShown && <KeyMap groups={domain.panel} onClose={() => setKeysShown(false)} />;
 
   if (!dialog) {
     return (
       <main class="console empty">
         <p>Pick a dialog on the left, or start a demo visitor.</p>
+        <p class="muted">
+          Press <kbd>?</kbd> for the keys.
+        </p>
+        {keyMap}
       </main>
     );
   }
 
+  const enterButton = dialog.suggestion ? firstButtonOf(dialog.suggestion.action) : null;
+  const override = state.override && state.override.turn >= dialog.turn - 1 ? state.override : null;
+
   return (
-    <main class="console" aria-label={`Dialog ${dialog.id}`} data-dialog={dialog.id} data-turn={dialog.turn}>
+    <main
+      class="console"
+      aria-label={`Dialog ${dialog.id}`}
+      data-dialog={dialog.id}
+      data-turn={dialog.turn}
+      onClick={(e) => {
+        // After a click the focus goes back to the panel: a focused button would otherwise
+        // take the next Enter or Space as another click on itself.
+        const target = e.target as HTMLElement;
+        if (target.closest("button, summary") && !target.closest(".keymap")) panelRef.current?.focus({ preventScroll: true });
+      }}
+    >
       <header class="console-header">
         <h2>
           {dialog.robot} · dialog {dialog.id}
@@ -154,7 +188,16 @@ export function DialogConsole({
       )}
       <div class="console-top">
         <Heard dialog={dialog} />
-        <SuggestionBox suggestion={dialog.suggestion} domain={domain} />
+        <SuggestionBox suggestion={dialog.suggestion} domain={domain}>
+          {canAct && (
+            <EnterHint
+              button={enterButton}
+              decided={!canDecide(state) && !dialog.done}
+              done={dialog.done}
+              onShowKeys={() => setKeysShown(true)}
+            />
+          )}
+        </SuggestionBox>
         <div class="autonomy">
           {"deadline" in plan ? (
             <Countdown
@@ -172,8 +215,15 @@ export function DialogConsole({
           <AutonomySettingsForm settings={settings} acts={domain.systemActs} onChange={saveSettings} />
         </div>
       </div>
-      {state.override && state.override.turn >= dialog.turn - 1 && (
-        <OverridePrompt override={state.override} onReason={onReason} />
+      {canAct && (
+        // Space is reserved for the prompt, so it never pushes the panel down.
+        <div class="override-slot">
+          {override ? (
+            <OverridePrompt key={override.turn} override={override} onReason={onReason} />
+          ) : (
+            <span class="muted">Choosing anything but the suggestion asks why, here.</span>
+          )}
+        </div>
       )}
       <Panel
         groups={domain.panel}
@@ -181,6 +231,8 @@ export function DialogConsole({
         click={state.click}
         turn={dialog.turn}
         disabled={!canAct || !canDecide(state)}
+        enterButton={canAct && canDecide(state) ? (enterButton?.id ?? null) : null}
+        panelRef={panelRef}
         onDecide={(b) => onDecide(b, false)}
       />
       <div class="console-bottom">
@@ -190,6 +242,7 @@ export function DialogConsole({
           <Timeline dialog={dialog} />
         </div>
       </div>
+      {keyMap}
     </main>
   );
 }

@@ -1,3 +1,4 @@
+import type { RefObject } from "preact";
 import { memo } from "preact/compat";
 import type { Click } from "../state/dialogState";
 import { rankOf } from "../state/panel";
@@ -9,6 +10,10 @@ export interface PanelProps {
   click: Click | null;
   turn: number;
   disabled: boolean;
+  /** The button Enter sends (the suggestion's first sentence), marked ↵. */
+  enterButton: string | null;
+  /** The panel takes the focus back after a click, so Enter and Space never re-click. */
+  panelRef: RefObject<HTMLElement | null>;
   onDecide: (button: PanelButtonView) => void;
 }
 
@@ -21,10 +26,10 @@ const STATUS_TEXT: Record<string, string> = {
 };
 
 /** The wizard's buttons, grouped by summary act; the suggestion and its alternatives marked. */
-export const Panel = memo(function Panel({ groups, suggestion, click, turn, disabled, onDecide }: PanelProps) {
+export const Panel = memo(function Panel({ groups, suggestion, click, turn, disabled, enterButton, panelRef, onDecide }: PanelProps) {
   const chosen = click && click.turn === turn ? click : null;
   return (
-    <section class="panel" aria-label="Dialog acts">
+    <section class="panel" aria-label="Dialog acts" tabIndex={-1} ref={panelRef}>
       {groups.map((group) => (
         <fieldset class="panel-group" key={group.title} data-summary={group.summary}>
           <legend>{group.title}</legend>
@@ -40,6 +45,7 @@ export const Panel = memo(function Panel({ groups, suggestion, click, turn, disa
                 data-button={button.id}
                 data-rank={rank ?? undefined}
                 data-status={status ?? undefined}
+                data-enter={button.id === enterButton ? "" : undefined}
                 aria-busy={status === "pending" || status === "queued"}
                 aria-keyshortcuts={button.shortcut || undefined}
                 disabled={disabled && !status}
@@ -54,7 +60,15 @@ export const Panel = memo(function Panel({ groups, suggestion, click, turn, disa
                     {(p * 100).toFixed(0)}%
                   </span>
                 )}
-                {status && <span class="act-status">{STATUS_TEXT[status]}</span>}
+                {status ? (
+                  <span class="act-status">{STATUS_TEXT[status]}</span>
+                ) : (
+                  button.id === enterButton && (
+                    <span class="act-status act-enter" title="Enter sends this button">
+                      ↵ Enter
+                    </span>
+                  )
+                )}
               </button>
             );
           })}

@@ -1,17 +1,66 @@
+import type { ComponentChildren } from "preact";
 import type { ConnectionState } from "../api/live";
-import { topAlternatives } from "../state/panel";
+import { actLabel, topAlternatives } from "../state/panel";
 import { lastHeard } from "../state/timeline";
-import type { DialogView, DomainView, SuggestionView } from "../state/types";
-import { actLabel } from "../state/panel";
+import type { DialogView, DomainView, PanelButtonView, SuggestionView } from "../state/types";
 
 const pct = (p: number) => `${(p * 100).toFixed(0)}%`;
 
-export function ConnectionBadge({ state, queued }: { state: ConnectionState; queued: number }) {
+/**
+ * The header's indicator: "live" only while the event stream is open and the browser has a
+ * network (an open EventSource can outlive the network for a while without an error).
+ */
+export function ConnectionBadge({ state, browserOnline, queued }: { state: ConnectionState; browserOnline: boolean; queued: number }) {
+  const shown: ConnectionState = browserOnline ? state : "offline";
+  const text = !browserOnline
+    ? "○ offline — no network"
+    : state === "online"
+      ? "● live"
+      : state === "connecting"
+        ? "◌ connecting…"
+        : "○ offline — reconnecting";
+  const title = !browserOnline
+    ? "The browser reports no network; clicks are queued and sent when it is back."
+    : state === "online"
+      ? "The live event stream is open."
+      : "The live event stream is closed; reconnecting. Clicks are queued meanwhile.";
   return (
-    <span class={`connection connection-${state}`} role="status" aria-live="polite" data-connection={state}>
-      {state === "online" ? "● live" : state === "connecting" ? "◌ connecting…" : "○ offline — reconnecting"}
+    <span class={`connection connection-${shown}`} role="status" aria-live="polite" data-connection={shown} title={title}>
+      {text}
       {queued > 0 && <span class="queued"> · {queued} queued</span>}
     </span>
+  );
+}
+
+/** What Enter does now, under the suggestion (the panel marks the same button ↵). */
+export function EnterHint({
+  button,
+  decided,
+  done,
+  onShowKeys,
+}: {
+  button: PanelButtonView | null;
+  decided: boolean;
+  done: boolean;
+  onShowKeys: () => void;
+}) {
+  const what = done
+    ? "does nothing: the dialog has ended"
+    : decided
+      ? "does nothing: this turn is decided"
+      : button
+        ? `sends ${button.act} “${button.text}”`
+        : "does nothing until the policy suggests";
+  return (
+    // One line whatever it says, so the panel below never moves when it changes.
+    <p class="enter-hint" data-testid="enter-hint" data-enter-button={button && !decided && !done ? button.id : undefined}>
+      <span class="enter-what" title={`Enter ${what}`}>
+        <kbd>Enter</kbd> {what}
+      </span>
+      <button type="button" class="link" onClick={onShowKeys}>
+        <kbd>?</kbd> all keys
+      </button>
+    </p>
   );
 }
 
@@ -43,12 +92,21 @@ export function Heard({ dialog }: { dialog: DialogView }) {
   );
 }
 
-export function SuggestionBox({ suggestion, domain }: { suggestion: SuggestionView | null; domain: DomainView }) {
+export function SuggestionBox({
+  suggestion,
+  domain,
+  children,
+}: {
+  suggestion: SuggestionView | null;
+  domain: DomainView;
+  children?: ComponentChildren;
+}) {
   if (!suggestion) {
     return (
       <section class="suggestion" aria-label="Suggestion">
         <h3>Suggestion</h3>
         <div class="suggestion-none">no learned policy yet</div>
+        {children}
       </section>
     );
   }
@@ -65,6 +123,7 @@ export function SuggestionBox({ suggestion, domain }: { suggestion: SuggestionVi
           </li>
         ))}
       </ol>
+      {children}
     </section>
   );
 }

@@ -7,8 +7,9 @@ export interface KeyBinding {
   button: PanelButtonView;
 }
 
-/** Keys the console keeps for itself: Escape cancels the countdown, Enter accepts. */
-const RESERVED = new Set(["escape", "enter", " ", "tab"]);
+/** Keys the console keeps for itself: Escape holds the countdown, Enter accepts, ? shows the
+ * key map (see keys.ts). */
+const RESERVED = new Set(["escape", "enter", " ", "tab", "?"]);
 const SPARE_KEYS = "1234567890bcdghijklnstuvwyz".split("");
 
 /**
