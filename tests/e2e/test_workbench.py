@@ -121,3 +121,85 @@ def test_dashboard_draws_the_lifetime_charts_and_table_3(page: Page, recorded: L
     if os.environ.get("OZMIMIC_UPDATE_SCREENSHOT"):
         # The README's picture is refreshed on request only, so test runs leave git clean.
         shutil.copyfile(ARTIFACTS / "workbench-dashboard.png", ROOT / "docs" / "workbench.png")
+
+
+def test_filters_survive_a_reload_and_the_back_button(page: Page, recorded: LiveServer) -> None:
+    researcher = Rest(recorded.url, recorded.credentials.researcher_token)
+    everything = researcher.ok("GET", f"{REVIEW}/dialogs")["items"]
+    version = max(
+        {d["model_version_id"] for d in everything},
+        key=[d["model_version_id"] for d in everything].count,
+    )
+    wanted = researcher.ok(
+        "GET", f"{REVIEW}/dialogs", params={"tag": "gt:demo", "model_version": version}
+    )["items"]
+    assert 0 < len(wanted) < len(everything)
+
+    open_workbench(page, recorded)
+    rows = page.locator(".wb-dialogs tbody tr")
+    expect(rows).to_have_count(len(everything))
+    expect(page.get_by_test_id("result-count")).to_have_text(f"{len(everything)} dialogs match")
+    page.get_by_label("Tag").select_option("gt:demo")
+    page.get_by_test_id("version-filter").select_option(str(version))
+    page.get_by_role("button", name="Apply").click()
+
+    def filtered() -> None:
+        expect(rows).to_have_count(len(wanted))
+        shown = [int(r.get_attribute("data-dialog") or 0) for r in rows.all()]
+        assert shown == [d["id"] for d in wanted]
+        count = "1 dialog matches" if len(wanted) == 1 else f"{len(wanted)} dialogs match"
+        expect(page.get_by_test_id("result-count")).to_have_text(count)
+        expect(page.get_by_label("Tag")).to_have_value("gt:demo")
+        expect(page.get_by_test_id("version-filter")).to_have_value(str(version))
+
+    filtered()
+    assert "tag=gt%3Ademo" in page.url and f"model_version={version}" in page.url
+    page.reload()
+    filtered()
+    # Into a dialog and back: the list is the filtered one still.
+    rows.first.get_by_role("link").click()
+    expect(page.locator(".wb-replay")).to_be_visible()
+    page.go_back()
+    filtered()
+    page.go_back()  # before Apply: every dialog again
+    expect(rows).to_have_count(len(everything))
+    expect(page.get_by_label("Tag")).to_have_value("")
+
+
+def test_a_filter_error_clears_the_rows_and_says_why(page: Page, recorded: LiveServer) -> None:
+    open_workbench(page, recorded)
+    rows = page.locator(".wb-dialogs tbody tr")
+    expect(rows.first).to_be_visible()
+    page.evaluate("window.location.hash = '#/workbench?model_version=abc'")
+    expect(page.get_by_role("alert")).to_contain_text("Filter not applied")
+    expect(rows).to_have_count(0)
+    expect(page.get_by_test_id("result-count")).to_have_count(0)
+
+
+def test_the_version_picker_lists_ids_and_marks_the_active_one(
+    page: Page, recorded: LiveServer
+) -> None:
+    versions = Rest(recorded.url, recorded.credentials.researcher_token).ok("GET", "/api/v1/models")
+    active = [v["id"] for v in versions if v["active"]]
+    assert len(active) == 1 and len(versions) >= 2
+    open_workbench(page, recorded)
+    options = page.get_by_test_id("version-filter").locator("option")
+    expect(options).to_have_count(len(versions) + 1)
+    values = [o.get_attribute("value") for o in options.all()]
+    assert values == ["", *[str(v["id"]) for v in sorted(versions, key=lambda v: -v["id"])]]
+    for option in options.all()[1:]:
+        text = option.inner_text()
+        assert text.startswith(f"v{option.get_attribute('value')}")
+        is_active = option.get_attribute("value") == str(active[0])
+        assert ("(active)" in text) == is_active, text
+
+    # The dashboard names versions by id everywhere, the active one marked the same way.
+    page.goto(f"{recorded.url}/#/workbench/dashboard")
+    trained = [v["id"] for v in versions if v["has_policy"]]
+    expect(page.locator("[data-card=accuracy] .wb-versions-shown")).to_contain_text(
+        ", ".join(f"v{i}" + (" (active)" if i == active[0] else "") for i in trained)
+    )
+    picker = page.get_by_test_id("metrics-version").locator("option")
+    expect(picker).to_have_count(len(trained))
+    if active[0] in trained:
+        expect(picker.filter(has_text="(active)")).to_have_attribute("value", str(active[0]))

@@ -1,7 +1,10 @@
 import { useEffect, useMemo, useState } from "preact/hooks";
 import type { AccuracyHistory, Agreement, ImportResult, InterventionHistory, ModelVersion, ParameterHistory, ReviewClient, VersionMetrics } from "./client";
+import { KAPPA_FORMULA, kappaSummary, kappaUndefinedBecause } from "./agreement";
 import { LineChartView } from "./LineChartView";
 import { versionColumns } from "./series";
+import { VersionPicker } from "./VersionPicker";
+import { versionName } from "./versions";
 
 const LEARNED = ["g_more", "g_quest", "u_more", "u_quest"];
 
@@ -23,8 +26,8 @@ export function Dashboard({ client }: { client: ReviewClient }) {
       )}
       <div class="wb-grid">
         <MetricsCard client={client} trained={trained} onError={fail} />
-        <ParametersCard client={client} onError={fail} />
-        <AccuracyCard client={client} onError={fail} />
+        <ParametersCard client={client} versions={versions} onError={fail} />
+        <AccuracyCard client={client} versions={versions} onError={fail} />
         <InterventionsCard client={client} onError={fail} />
         <AgreementCard client={client} onError={fail} />
         <TransferCard client={client} onError={fail} />
@@ -34,6 +37,15 @@ export function Dashboard({ client }: { client: ReviewClient }) {
 }
 
 type CardProps = { client: ReviewClient; onError: (e: unknown) => void };
+
+/** Under a version chart: the versions it shows, by id, the active one marked. */
+function VersionsShown({ ids, versions }: { ids: number[]; versions: ModelVersion[] }) {
+  return (
+    <p class="muted wb-versions-shown">
+      versions (x axis, by id): {ids.length ? ids.map((id) => versionName(id, versions)).join(", ") : "none"}
+    </p>
+  );
+}
 
 function MetricsCard({ client, trained, onError }: CardProps & { trained: ModelVersion[] }) {
   const [version, setVersion] = useState<number | null>(null);
@@ -52,13 +64,7 @@ function MetricsCard({ client, trained, onError }: CardProps & { trained: ModelV
       <div class="wb-controls">
         <label>
           Version
-          <select value={version ?? ""} onChange={(e) => setVersion(Number((e.currentTarget as HTMLSelectElement).value))}>
-            {trained.map((v) => (
-              <option key={v.id} value={v.id}>
-                v{v.id} ({v.source}, {v.n_dialogs} dialogs)
-              </option>
-            ))}
-          </select>
+          <VersionPicker versions={trained} value={version === null ? "" : String(version)} testId="metrics-version" onChange={(v) => setVersion(Number(v))} />
         </label>
         <label>Tag <input value={tag} placeholder="all ended dialogs" onChange={(e) => setTag((e.currentTarget as HTMLInputElement).value)} /></label>
       </div>
@@ -109,7 +115,7 @@ function MetricsCard({ client, trained, onError }: CardProps & { trained: ModelV
   );
 }
 
-function ParametersCard({ client, onError }: CardProps) {
+function ParametersCard({ client, versions, onError }: CardProps & { versions: ModelVersion[] }) {
   const [variable, setVariable] = useState("g_more");
   const [history, setHistory] = useState<ParameterHistory | null>(null);
   const [state, setState] = useState("true");
@@ -133,13 +139,16 @@ function ParametersCard({ client, onError }: CardProps) {
         </select>
       </div>
       {history && (
-        <LineChartView name="parameters" xLabel={`version (${history.versions.map((v) => `v${v}`).join(", ")})`} yRange={[0, 1]} series={shown.map((s) => s.name.replace(`P(${variable}=${state} | `, "").replace(/\)$/, ""))} data={versionColumns(history.versions.length, shown)} />
+        <>
+          <LineChartView name="parameters" xLabel="model version" versionTicks={history.versions} yRange={[0, 1]} series={shown.map((s) => s.name.replace(`P(${variable}=${state} | `, "").replace(/\)$/, ""))} data={versionColumns(history.versions, shown)} />
+          <VersionsShown ids={history.versions} versions={versions} />
+        </>
       )}
     </article>
   );
 }
 
-function AccuracyCard({ client, onError }: CardProps) {
+function AccuracyCard({ client, versions, onError }: CardProps & { versions: ModelVersion[] }) {
   const [subsets, setSubsets] = useState("");
   const [history, setHistory] = useState<AccuracyHistory | null>(null);
   useEffect(() => {
@@ -155,7 +164,10 @@ function AccuracyCard({ client, onError }: CardProps) {
       <h2>Accuracy on ground-truth subsets (Fig. 5)</h2>
       <label>Subsets (tags) <input value={subsets} size={40} onChange={(e) => setSubsets((e.currentTarget as HTMLInputElement).value)} /></label>
       {history ? (
-        <LineChartView name="accuracy" xLabel="trained version" yRange={[0, 1]} series={history.subsets.map((s) => `${s.subset} (${s.n_dialogs})`)} data={versionColumns(history.versions.length, history.subsets.map((s) => ({ values: s.accuracy })))} />
+        <>
+          <LineChartView name="accuracy" xLabel="trained model version" versionTicks={history.versions} yRange={[0, 1]} series={history.subsets.map((s) => `${s.subset} (${s.n_dialogs})`)} data={versionColumns(history.versions, history.subsets.map((s) => ({ values: s.accuracy })))} />
+          <VersionsShown ids={history.versions} versions={versions} />
+        </>
       ) : (
         <p class="muted">Tag dialogs gt:&lt;name&gt; to define ground-truth subsets.</p>
       )}
@@ -197,10 +209,16 @@ function AgreementCard({ client, onError }: CardProps) {
         <button type="submit">Compare</button>
       </form>
       {result && (
-        <p data-testid="kappa">
-          κ = {result.kappa === null || result.kappa === undefined ? "n/a" : result.kappa.toFixed(3)} on {result.n_turns} turns (observed agreement{" "}
-          {result.observed_agreement === null || result.observed_agreement === undefined ? "n/a" : result.observed_agreement.toFixed(3)})
-        </p>
+        <>
+          <p data-testid="kappa" title={KAPPA_FORMULA}>
+            {kappaSummary(result)}
+          </p>
+          {kappaUndefinedBecause(result) && (
+            <p class="muted" data-testid="kappa-why">
+              {kappaUndefinedBecause(result)}
+            </p>
+          )}
+        </>
       )}
     </article>
   );

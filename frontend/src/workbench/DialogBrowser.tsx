@@ -1,51 +1,63 @@
-import { useCallback, useEffect, useState } from "preact/hooks";
-import type { BrowseQuery, DialogRow, ReviewClient } from "./client";
+import { useCallback, useEffect, useMemo, useState } from "preact/hooks";
+import type { DialogRow, ModelVersion, ReviewClient } from "./client";
+import { EMPTY_FILTERS, apiQuery, browseStateFromQuery, queryOfBrowseState, resultCount, type BrowseState, type Filters } from "./filters";
+import { workbenchHash, type WorkbenchQuery } from "./routes";
+import { VersionPicker } from "./VersionPicker";
+import { versionName } from "./versions";
 
-type Filters = { robot: string; mode: string; status: string; tag: string; userType: string; version: string; from: string; to: string; unlabeled: boolean; excluded: string };
-const EMPTY: Filters = { robot: "", mode: "", status: "", tag: "", userType: "", version: "", from: "", to: "", unlabeled: false, excluded: "" };
-
-function toQuery(f: Filters): BrowseQuery {
-  const q: BrowseQuery = { limit: 50 };
-  if (f.robot) q.robot = f.robot;
-  if (f.mode) q.mode = f.mode as BrowseQuery["mode"];
-  if (f.status) q.status = f.status as BrowseQuery["status"];
-  if (f.tag) q.tag = f.tag;
-  if (f.userType) q.user_type = f.userType;
-  if (f.version) q.model_version = Number(f.version);
-  if (f.from) q.created_from = new Date(f.from).toISOString();
-  if (f.to) q.created_to = new Date(f.to).toISOString();
-  if (f.unlabeled) q.unlabeled = true;
-  if (f.excluded) q.excluded = f.excluded === "yes";
-  return q;
-}
-
-/** Every recorded dialog, newest first, filtered; keyset pages ("Older" follows the cursor). */
-export function DialogBrowser({ client }: { client: ReviewClient }) {
-  const [filters, setFilters] = useState<Filters>(EMPTY);
-  const [applied, setApplied] = useState<Filters>(EMPTY);
-  const [cursors, setCursors] = useState<(number | null)[]>([null]);
+/** Every recorded dialog, newest first, filtered; keyset pages ("Older" follows the cursor);
+ * filters and page in the URL. */
+export function DialogBrowser({ client, query }: { client: ReviewClient; query: WorkbenchQuery }) {
+  // The URL is the one source of the applied filters and the page; the form is a draft.
+  const queryKey = JSON.stringify(query);
+  const applied = useMemo(() => browseStateFromQuery(query), [queryKey]);
+  const [filters, setFilters] = useState<Filters>(applied.filters);
   const [rows, setRows] = useState<DialogRow[]>([]);
   const [next, setNext] = useState<number | null>(null);
+  const [loading, setLoading] = useState(true);
   const [tags, setTags] = useState<string[]>([]);
+  const [versions, setVersions] = useState<ModelVersion[]>([]);
   const [error, setError] = useState<string | null>(null);
-  const cursor = cursors[cursors.length - 1] ?? null;
+  const [reloads, setReloads] = useState(0);
 
   useEffect(() => {
     client.tags().then(setTags, () => undefined);
+    client.versions().then(setVersions, () => undefined);
   }, [client]);
 
+  useEffect(() => setFilters(applied.filters), [applied]);
+
   useEffect(() => {
-    const query = toQuery(applied);
-    if (cursor !== null) query.cursor = cursor;
-    client.browse(query).then(
+    let current = true;
+    setLoading(true);
+    client.browse(apiQuery(applied)).then(
       (page) => {
+        if (!current) return;
         setRows(page.items);
         setNext(page.next_cursor ?? null);
         setError(null);
+        setLoading(false);
       },
-      (e: unknown) => setError(String(e)),
+      (e: unknown) => {
+        if (!current) return;
+        // The old rows answered other filters: showing them under the new ones would lie.
+        setRows([]);
+        setNext(null);
+        setError(e instanceof Error ? e.message : String(e));
+        setLoading(false);
+      },
     );
-  }, [client, applied, cursor]);
+    return () => {
+      current = false;
+    };
+  }, [client, applied, reloads]);
+
+  const go = (state: BrowseState) => {
+    const hash = workbenchHash({ page: "browse", query: queryOfBrowseState(state) });
+    // The same filters again: no new history entry, but fresh rows.
+    if (hash === window.location.hash) setReloads((n) => n + 1);
+    else window.location.hash = hash;
+  };
 
   const field = useCallback(
     (name: keyof Filters) => (e: Event) => {
@@ -55,14 +67,14 @@ export function DialogBrowser({ client }: { client: ReviewClient }) {
     [],
   );
 
+  const page = applied.trail.length + 1;
   return (
     <section class="wb-browser">
       <form
         class="wb-filters"
         onSubmit={(e) => {
           e.preventDefault();
-          setApplied(filters);
-          setCursors([null]);
+          go({ filters, trail: [] });
         }}
       >
         <label>Robot <input value={filters.robot} onInput={field("robot")} /></label>
@@ -87,13 +99,17 @@ export function DialogBrowser({ client }: { client: ReviewClient }) {
           Tag
           <select value={filters.tag} onChange={field("tag")}>
             <option value="">any</option>
+            {filters.tag && !tags.includes(filters.tag) && <option>{filters.tag}</option>}
             {tags.map((t) => (
               <option key={t}>{t}</option>
             ))}
           </select>
         </label>
         <label>User type <input value={filters.userType} onInput={field("userType")} size={10} /></label>
-        <label>Model version <input value={filters.version} onInput={field("version")} size={4} inputMode="numeric" /></label>
+        <label>
+          Model version
+          <VersionPicker versions={versions} value={filters.version} any="any" testId="version-filter" onChange={(version) => setFilters((f) => ({ ...f, version }))} />
+        </label>
         <label>From <input type="date" value={filters.from} onInput={field("from")} /></label>
         <label>To <input type="date" value={filters.to} onInput={field("to")} /></label>
         <label>
@@ -106,8 +122,20 @@ export function DialogBrowser({ client }: { client: ReviewClient }) {
         </label>
         <label class="check"><input type="checkbox" checked={filters.unlabeled} onChange={field("unlabeled")} /> has unlabeled turns</label>
         <button type="submit">Apply</button>
+        <button type="button" onClick={() => go({ filters: EMPTY_FILTERS, trail: [] })}>
+          Clear
+        </button>
       </form>
-      {error && <p class="notice">{error}</p>}
+      {error && (
+        <p class="notice" role="alert">
+          Filter not applied: {error}
+        </p>
+      )}
+      {!error && (
+        <p class="wb-count muted" data-testid="result-count" aria-live="polite">
+          {loading ? "Loading…" : resultCount(page, rows.length, next !== null)}
+        </p>
+      )}
       <table class="wb-table wb-dialogs">
         <thead>
           <tr>
@@ -123,7 +151,7 @@ export function DialogBrowser({ client }: { client: ReviewClient }) {
               <td>{r.status}</td>
               <td>{r.turns}</td>
               <td>{r.unlabeled_turns || ""}</td>
-              <td>{r.model_version_id ?? "–"}</td>
+              <td>{r.model_version_id === null || r.model_version_id === undefined ? "–" : versionName(r.model_version_id, versions)}</td>
               <td>{r.user_type ?? ""}</td>
               <td>{r.tags.join(", ")}</td>
               <td>{new Date(r.created_at).toLocaleString()}</td>
@@ -131,12 +159,11 @@ export function DialogBrowser({ client }: { client: ReviewClient }) {
           ))}
         </tbody>
       </table>
-      {rows.length === 0 && !error && <p class="muted">No dialog matches.</p>}
       <div class="wb-pager">
-        <button type="button" disabled={cursors.length === 1} onClick={() => setCursors((c) => c.slice(0, -1))}>
+        <button type="button" disabled={page === 1} onClick={() => go({ filters: applied.filters, trail: applied.trail.slice(0, -1) })}>
           ← Newer
         </button>
-        <button type="button" disabled={next === null} onClick={() => setCursors((c) => [...c, next])}>
+        <button type="button" disabled={next === null} onClick={() => next !== null && go({ filters: applied.filters, trail: [...applied.trail, next] })}>
           Older →
         </button>
       </div>

@@ -9,21 +9,24 @@ export function LineChartView({
   xLabel,
   yRange,
   name,
+  versionTicks,
 }: {
   data: uPlot.AlignedData;
   series: string[];
   xLabel: string;
   yRange?: LineChartOptions["yRange"];
   name: string;
+  versionTicks?: number[];
 }) {
   const host = useRef<HTMLDivElement>(null);
   const chart = useRef<LineChart | null>(null);
-  const key = series.join("\u0000");
+  const key = [...series, "|", ...(versionTicks ?? [])].join("\u0000");
 
   useEffect(() => {
     if (!host.current) return undefined;
     const options: LineChartOptions = { xLabel, series, width: Math.max(320, host.current.clientWidth - 8) };
     if (yRange) options.yRange = yRange;
+    if (versionTicks) options.versionTicks = versionTicks;
     chart.current = new LineChart(host.current, options);
     chart.current.update(data);
     return () => {

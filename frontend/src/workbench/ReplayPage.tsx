@@ -2,6 +2,7 @@ import { useCallback, useEffect, useMemo, useState } from "preact/hooks";
 import type { AnnotationEvent, Counterfactual, ModelVersion, Replay, ReplayTurn, ReviewClient } from "./client";
 import { LineChartView } from "./LineChartView";
 import { beliefColumns, beliefSpecs, type Belief } from "./series";
+import { newestFirst, versionName } from "./versions";
 
 const TEACHERS = ["polite", "strict", "guessing"];
 
@@ -65,7 +66,7 @@ export function ReplayPage({ client, dialogId }: { client: ReviewClient; dialogI
           Dialog #{replay.id} · {replay.robot} · {replay.mode} · {replay.status}
         </h2>
         <span class="muted">
-          model v{replay.model_version_id ?? "–"} · {new Date(replay.created_at).toLocaleString()} · {replay.end_reason ?? ""}
+          model {replay.model_version_id === null || replay.model_version_id === undefined ? "–" : versionName(replay.model_version_id, versions)} · {new Date(replay.created_at).toLocaleString()} · {replay.end_reason ?? ""}
         </span>
         <label class="check">
           <input
@@ -114,9 +115,9 @@ export function ReplayPage({ client, dialogId }: { client: ReviewClient; dialogI
           Counterfactual
           <select value={source} data-testid="counterfactual" onChange={(e) => setSource((e.currentTarget as HTMLSelectElement).value)}>
             <option value="">none</option>
-            {versions.filter((v) => v.has_policy).map((v) => (
+            {newestFirst(versions.filter((v) => v.has_policy)).map((v) => (
               <option key={v.id} value={`model:${v.id}`}>
-                model v{v.id}
+                model {versionName(v.id, versions)}
               </option>
             ))}
             {TEACHERS.map((t) => (
@@ -177,6 +178,7 @@ function TurnRow(props: {
 }) {
   const { dialogId, turn: t, acts, client, onChange, onError } = props;
   const [label, setLabel] = useState(t.label ?? "");
+  const [reason, setReason] = useState("");
   const [history, setHistory] = useState<AnnotationEvent[] | null>(null);
   useEffect(() => setLabel(t.label ?? ""), [t.label]);
   const showHistory = () => client.history(dialogId, t.turn).then(setHistory, onError);
@@ -200,17 +202,28 @@ function TurnRow(props: {
             ))}
           </select>
           {label !== (t.label ?? "") && (
-            <button
-              type="button"
-              onClick={() =>
-                client.relabel(dialogId, t.turn, label || null, null).then((turn) => {
-                  onChange(turn);
-                  if (history) void showHistory();
-                }, onError)
-              }
-            >
-              Save
-            </button>
+            <>
+              <input
+                class="wb-reason"
+                aria-label={`reason for relabelling turn ${t.turn}`}
+                placeholder="why? (optional)"
+                maxLength={512}
+                value={reason}
+                onInput={(e) => setReason((e.currentTarget as HTMLInputElement).value)}
+              />
+              <button
+                type="button"
+                onClick={() =>
+                  client.relabel(dialogId, t.turn, label || null, reason.trim() || null).then((turn) => {
+                    onChange(turn);
+                    setReason("");
+                    if (history) void showHistory();
+                  }, onError)
+                }
+              >
+                Save
+              </button>
+            </>
           )}
           <span class="muted wb-label-by">{t.label_by ?? ""}</span>
         </td>

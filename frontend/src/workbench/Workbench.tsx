@@ -3,13 +3,19 @@ import { createReviewClient } from "./client";
 import { Dashboard } from "./Dashboard";
 import { DialogBrowser } from "./DialogBrowser";
 import { ReplayPage } from "./ReplayPage";
-import { parseWorkbenchHash, type WorkbenchRoute } from "./routes";
+import { parseWorkbenchHash, workbenchHash, type WorkbenchRoute } from "./routes";
 import "./workbench.css";
 
 /** The research workbench: browse and replay recorded dialogs, annotate, evaluate, export. */
 export function Workbench({ user, onLogout }: { user: { name: string; role: string }; onLogout: () => void }) {
   const client = useMemo(() => createReviewClient(), []);
   const [route, setRoute] = useState<WorkbenchRoute>(() => parseWorkbenchHash(window.location.hash));
+
+  // "Dialogs" leads back to the list as last filtered (the replay's way back, too).
+  const [browseHash, setBrowseHash] = useState("#/workbench");
+  useEffect(() => {
+    if (route.page === "browse") setBrowseHash(workbenchHash(route));
+  }, [route]);
 
   useEffect(() => {
     const onHash = () => setRoute(parseWorkbenchHash(window.location.hash));
@@ -22,7 +28,7 @@ export function Workbench({ user, onLogout }: { user: { name: string; role: stri
       <header class="app-header">
         <h1>ozmimic workbench</h1>
         <nav class="wb-nav">
-          <a href="#/workbench" class={route.page === "browse" ? "active" : ""}>
+          <a href={browseHash} class={route.page === "browse" ? "active" : ""}>
             Dialogs
           </a>
           <a href="#/workbench/dashboard" class={route.page === "dashboard" ? "active" : ""}>
@@ -38,7 +44,7 @@ export function Workbench({ user, onLogout }: { user: { name: string; role: stri
         </button>
       </header>
       <main class="wb-main">
-        {route.page === "browse" && <DialogBrowser client={client} />}
+        {route.page === "browse" && <DialogBrowser client={client} query={route.query} />}
         {route.page === "replay" && <ReplayPage client={client} dialogId={route.dialogId} />}
         {route.page === "dashboard" && <Dashboard client={client} />}
       </main>

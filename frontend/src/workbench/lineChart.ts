@@ -5,8 +5,7 @@
  */
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
-
-const PALETTE = ["#2f7ed8", "#d8772f", "#1f9d55", "#c0392b", "#8e44ad", "#16a085", "#7f8c8d", "#e0a800"];
+import { seriesStyles } from "./series";
 
 export interface LineChartOptions {
   xLabel: string;
@@ -15,12 +14,20 @@ export interface LineChartOptions {
   width: number;
   height?: number;
   points?: boolean;
+  /** Ticks at exactly these x values, labelled "v<id>" (version axes). */
+  versionTicks?: number[];
 }
 
 export class LineChart {
   private readonly plot: uPlot;
 
   constructor(container: HTMLElement, options: LineChartOptions) {
+    const styles = seriesStyles(options.series.length);
+    const ticks = options.versionTicks;
+    const xAxis: uPlot.Axis = ticks
+      ? { label: options.xLabel, size: 30, labelSize: 14, splits: () => ticks, values: (_u, splits) => splits.map((v) => `v${v}`) }
+      : // Every x here counts something (turns, versions, dialogs): integer ticks only.
+        { label: options.xLabel, size: 30, labelSize: 14, incrs: [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000] };
     this.plot = new uPlot(
       {
         width: options.width,
@@ -28,13 +35,12 @@ export class LineChart {
         legend: { show: true, live: false },
         cursor: { show: false },
         scales: { x: { time: false }, y: options.yRange ? { range: options.yRange } : { auto: true } },
-        // Every x here counts something (turns, versions, dialogs): integer ticks only.
-        axes: [{ label: options.xLabel, size: 30, labelSize: 14, incrs: [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000] }, { size: 40 }],
+        axes: [xAxis, { size: 40 }],
         series: [
           {},
           ...options.series.map((label, i) => ({
             label,
-            stroke: PALETTE[i % PALETTE.length],
+            ...styles[i],
             width: 2,
             spanGaps: false,
             points: { show: options.points ?? true, size: 5 },
