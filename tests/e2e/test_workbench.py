@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 from playwright.sync_api import Page, expect
-from tests.e2e.conftest import ARTIFACTS, ROOT, admin_of, robot_of, wizard_of
+from tests.e2e.conftest import ARTIFACTS, ROOT, robot_of, wizard_of
 from tests.e2e.helpers import Rest, teach
 from tests.fixtures.live_server import LiveServer
 
@@ -43,7 +43,8 @@ FIRST_SERIES_RGB = (0x2F, 0x7E, 0xD8)
 def recorded(server: LiveServer) -> LiveServer:
     """Four taught dialogs, a retrained version 2 with a policy, one tagged subset."""
     teach(robot_of(server), wizard_of(server), dialogs=4, script=SCRIPT)
-    admin_of(server).ok("POST", "/api/v1/models/retrain", json={})
+    # Retraining (EM + model selection) may take minutes on a busy 2-core machine.
+    Rest(server.url, server.admin_token, timeout=300).ok("POST", "/api/v1/models/retrain", json={})
     researcher = Rest(server.url, server.credentials.researcher_token)
     for page in researcher.ok("GET", f"{REVIEW}/dialogs")["items"][:2]:
         researcher.ok("POST", f"{REVIEW}/dialogs/{page['id']}/tags", json={"tag": "gt:demo"})
