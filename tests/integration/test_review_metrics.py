@@ -56,6 +56,42 @@ def _labeled_examples(
     return features, labels
 
 
+def _assert_equals_sklearn(
+    api: Api, metrics: dict[str, Any], unseen: list[int], export: dict[str, Any]
+) -> None:
+    """A Table 3 is scikit-learn's on the labeled turns of `unseen`, re-filtered under the
+    version's θ, and its reliability bins add up to the same turns."""
+    features, truth = _labeled_examples(api, unseen, export["theta"])
+    policy = ImitationPolicy.from_dict(export["policy"])
+    predicted = list(policy.predict(np.vstack(features)))
+    labels = metrics["labels"]
+    assert set(labels) == set(truth) | set(predicted)
+    assert metrics["n_turns"] == len(truth) and metrics["n_dialogs"] == len(unseen)
+    precision, recall, _, support = precision_recall_fscore_support(
+        truth, predicted, labels=labels, zero_division=0
+    )
+    for i, act in enumerate(labels):
+        assert metrics["per_act"][act]["precision"] == pytest.approx(precision[i], abs=1e-12)
+        assert metrics["per_act"][act]["recall"] == pytest.approx(recall[i], abs=1e-12)
+        assert metrics["per_act"][act]["support"] == support[i]
+    assert metrics["confusion_matrix"] == confusion_matrix(truth, predicted, labels=labels).tolist()
+    assert metrics["accuracy"] == pytest.approx(np.mean(np.array(truth) == np.array(predicted)))
+    # The reliability curve: the top suggestion's confidence against how often it is right.
+    proba = policy.predict_proba(np.vstack(features))
+    confidence, right = proba.max(axis=1), np.array(predicted) == np.array(truth)
+    calibration = metrics["calibration"]
+    assert calibration["turns"] == len(truth)
+    assert sum(b["turns"] for b in calibration["bins"]) == len(truth)
+    expected = sum(
+        b["turns"] / len(truth) * abs(b["accuracy"] - b["confidence"]) for b in calibration["bins"]
+    )
+    assert calibration["ece"] == pytest.approx(expected)
+    overall = sum(b["turns"] * b["confidence"] for b in calibration["bins"]) / len(truth)
+    assert overall == pytest.approx(confidence.mean()) and right.mean() == pytest.approx(
+        sum(b["turns"] * b["accuracy"] for b in calibration["bins"]) / len(truth)
+    )
+
+
 def test_counterfactual_of_a_scripted_teacher_follows_its_rules_on_refiltered_beliefs(
     trained: tuple[Api, list[int], dict[str, Any]],
 ) -> None:
@@ -183,34 +219,47 @@ def test_version_metrics_equal_sklearn_on_the_dialogs_it_was_not_trained_on(
     unseen = [i for i in _ended(api) if i not in trained_on]
     assert metrics["left_out_trained"] == len(_ended(api)) - len(unseen)
     assert f"{len(unseen)} dialogs version 2 was not trained on" in metrics["evaluated_on"]
-    features, truth = _labeled_examples(api, unseen, export["theta"])
-    policy = ImitationPolicy.from_dict(export["policy"])
-    predicted = list(policy.predict(np.vstack(features)))
-    labels = metrics["labels"]
-    assert set(labels) == set(truth) | set(predicted)
-    assert metrics["n_turns"] == len(truth) and metrics["n_dialogs"] == len(unseen)
-    precision, recall, _, support = precision_recall_fscore_support(
-        truth, predicted, labels=labels, zero_division=0
-    )
-    for i, act in enumerate(labels):
-        assert metrics["per_act"][act]["precision"] == pytest.approx(precision[i], abs=1e-12)
-        assert metrics["per_act"][act]["recall"] == pytest.approx(recall[i], abs=1e-12)
-        assert metrics["per_act"][act]["support"] == support[i]
-    assert metrics["confusion_matrix"] == confusion_matrix(truth, predicted, labels=labels).tolist()
-    assert metrics["accuracy"] == pytest.approx(np.mean(np.array(truth) == np.array(predicted)))
-    # The reliability curve: the top suggestion's confidence against how often it is right.
-    proba = policy.predict_proba(np.vstack(features))
-    confidence, right = proba.max(axis=1), np.array(predicted) == np.array(truth)
-    calibration = metrics["calibration"]
-    assert calibration["turns"] == len(truth)
-    assert sum(b["turns"] for b in calibration["bins"]) == len(truth)
-    expected = sum(
-        b["turns"] / len(truth) * abs(b["accuracy"] - b["confidence"]) for b in calibration["bins"]
-    )
-    assert calibration["ece"] == pytest.approx(expected)
-    overall = sum(b["turns"] * b["confidence"] for b in calibration["bins"]) / len(truth)
-    assert overall == pytest.approx(confidence.mean()) and right.mean() == pytest.approx(
-        sum(b["turns"] * b["accuracy"] for b in calibration["bins"]) / len(truth)
-    )
+    _assert_equals_sklearn(api, metrics, unseen, export)
     assert "cv" in metrics["stored"]
     assert researcher(api).get(f"{REVIEW}/metrics/versions/1").status_code == 409
+
+
+# After the Table 3 test: it retrains again and adds dialogs to the shared database.
+def test_two_versions_are_compared_on_the_same_dialogs_neither_trained_on(
+    trained: tuple[Api, list[int], dict[str, Any]],
+) -> None:
+    api, _, export_2 = trained
+    version_3 = retrain(api)["version"]
+    assert version_3["id"] == 3 and version_3["has_policy"]
+    export_3 = api.admin.get("/api/v1/models/3/export").json()
+    after_both = record_dialogs(api, 2)
+    body = researcher(api).get(f"{REVIEW}/metrics/compare", params={"a": 2, "b": 3})
+    assert body.status_code == 200, body.text
+    result = body.json()
+    a, b = result["a"], result["b"]
+    assert (a["model_version_id"], b["model_version_id"]) == (2, 3)
+    trained_2 = set(a["stored"]["train_dialog_ids"])
+    trained_3 = set(b["stored"]["train_dialog_ids"])
+    assert trained_2 and trained_3 and trained_2 != trained_3
+    unseen = [i for i in _ended(api) if i not in trained_2 | trained_3]
+    assert set(after_both) <= set(unseen)
+    # Exactly the same dialogs for both, none of which either version trained on.
+    assert sorted(result["dialog_ids"]) == unseen
+    assert a["dialog_ids"] == b["dialog_ids"] == result["dialog_ids"]
+    assert a["n_dialogs"] == b["n_dialogs"] == len(unseen)
+    assert a["left_out_trained"] == b["left_out_trained"] == len(_ended(api)) - len(unseen)
+    assert a["left_out_teaching"] == 0
+    sentence = f"{len(unseen)} dialogs neither version 2 nor version 3 was trained on"
+    assert sentence in result["evaluated_on"] and a["evaluated_on"] == result["evaluated_on"]
+    assert a["n_turns"] == b["n_turns"]
+    _assert_equals_sklearn(api, a, unseen, export_2)
+    _assert_equals_sklearn(api, b, unseen, export_3)
+    # The single-version Table 3 of version 3 scores more dialogs: those only 2 trained on.
+    alone = researcher(api).get(f"{REVIEW}/metrics/versions/3").json()
+    assert set(result["dialog_ids"]) <= set(alone["dialog_ids"])
+    assert not set(alone["dialog_ids"]) & trained_3
+
+    missing = researcher(api).get(f"{REVIEW}/metrics/compare", params={"a": 2, "b": 999})
+    assert missing.status_code == 404 and missing.json()["field"] == "b"
+    no_policy = researcher(api).get(f"{REVIEW}/metrics/compare", params={"a": 1, "b": 3})
+    assert no_policy.status_code == 409 and no_policy.json()["field"] == "a"

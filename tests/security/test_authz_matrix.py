@@ -195,6 +195,9 @@ ROUTES: dict[tuple[str, str], Entry] = {
     ("GET", "/api/v1/review/metrics/versions/{version_id}"): Entry(
         PEOPLE, 409, fixed("/api/v1/review/metrics/versions/1")
     ),
+    ("GET", "/api/v1/review/metrics/compare"): Entry(
+        PEOPLE, 409, fixed("/api/v1/review/metrics/compare", params={"a": 1, "b": 1})
+    ),
     ("GET", "/api/v1/review/metrics/parameters"): Entry(
         PEOPLE, 200, fixed("/api/v1/review/metrics/parameters")
     ),

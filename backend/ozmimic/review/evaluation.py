@@ -9,6 +9,7 @@ being judged: a version's policy is only meaningful on beliefs built with its ow
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from sqlalchemy.orm import Session
@@ -19,7 +20,7 @@ from ozmimic.errors import Conflict, InvalidInput, NotFound
 from ozmimic.models import Dialog, ModelVersion, Turn
 from ozmimic.models_registry.cache import LoadedModel, build_loaded_model
 from ozmimic.models_registry.repository import ModelVersionRepository
-from ozmimic.models_registry.service import is_teaching_dialog, labeled_dialogs
+from ozmimic.models_registry.service import is_reported, is_teaching_dialog, labeled_dialogs
 from ozmimic.review.repository import DialogFilter, ReviewRepository
 from ozmimic.review.schemas import (
     AccuracyHistory,
@@ -32,6 +33,7 @@ from ozmimic.review.schemas import (
     ParameterHistory,
     ParameterSeries,
     SubsetAccuracy,
+    VersionComparison,
     VersionMetrics,
 )
 from ozmimic.runtime import Runtime
@@ -47,6 +49,17 @@ def trained_on(row: ModelVersion) -> set[int]:
     if "train_dialog_ids" in metrics:
         return {int(i) for i in metrics["train_dialog_ids"]}
     return {int(i) for i in row.data_window or []}
+
+
+@dataclass(frozen=True)
+class _Unseen:
+    """The dialogs a Table 3 scores (`data`, ids `scored`) and how many were left out."""
+
+    data: list[Any]
+    scored: list[int]
+    trained: int  # left out: a version being scored was trained on them
+    trained_by: dict[int, int]  # of the chosen dialogs, how many each version trained on
+    teaching: int
 
 
 def observed_prefix(turns: Sequence[Turn]) -> list[Turn]:
@@ -146,28 +159,77 @@ class Evaluator:
     def version_metrics(
         self, version_id: int, f: DialogFilter, limit: int = MAX_EVALUATION_DIALOGS
     ) -> VersionMetrics:
+        """Table 3 of one version on the chosen dialogs it was not trained on."""
+        row, loaded = self._trained_version(version_id, "version_id")
+        split = self._unseen(f, limit, {version_id: trained_on(row)})
+        evaluated_on = (
+            f"{len(split.scored)} dialogs version {version_id} was not trained on (held out "
+            f"from its retrain, or ended after it); left out: {split.trained} it was trained "
+            f"on, {split.teaching} teaching dialogs"
+        )
+        return self._table3(row, loaded, split, evaluated_on)
+
+    def compare(
+        self, a: int, b: int, f: DialogFilter, limit: int = MAX_EVALUATION_DIALOGS
+    ) -> VersionComparison:
+        """Table 3 of two versions on the same dialogs: those NEITHER was trained on."""
+        row_a, loaded_a = self._trained_version(a, "a")
+        row_b, loaded_b = self._trained_version(b, "b")
+        split = self._unseen(f, limit, {a: trained_on(row_a), b: trained_on(row_b)})
+        by = ", ".join(f"{n} by version {v}" for v, n in split.trained_by.items())
+        evaluated_on = (
+            f"{len(split.scored)} dialogs neither version {a} nor version {b} was trained on "
+            f"(held out from both retrains, or ended after both); left out: {split.trained} "
+            f"one of them was trained on ({by}), {split.teaching} teaching dialogs"
+        )
+        return VersionComparison(
+            a=self._table3(row_a, loaded_a, split, evaluated_on),
+            b=self._table3(row_b, loaded_b, split, evaluated_on),
+            dialog_ids=split.scored,
+            evaluated_on=evaluated_on,
+        )
+
+    def _trained_version(self, version_id: int, field: str) -> tuple[ModelVersion, LoadedModel]:
+        row = self.versions.get(version_id)
+        if row is None:
+            raise NotFound(f"no model version {version_id}", field=field)
+        loaded = self._version(version_id)
+        if loaded.policy is None:
+            raise Conflict(f"model version {version_id} has no trained policy", field=field)
+        return row, loaded
+
+    def _unseen(self, f: DialogFilter, limit: int, trained: dict[int, set[int]]) -> _Unseen:
+        """The chosen dialogs none of the versions was trained on, teaching dialogs left
+        out (their visitors are θ's own samples, not people)."""
+        candidates = self.repo.dialogs(self.repo.dialog_ids(f, limit))
+        seen = set().union(*trained.values())
+        teaching = [d for d in candidates if d.id not in seen and is_teaching_dialog(d)]
+        chosen = [d for d in candidates if d.id not in seen and not is_teaching_dialog(d)]
+        turns = self.repo.turns_of([d.id for d in chosen])
+        reported = {t.dialog_id for t in turns if is_reported(t)}
+        return _Unseen(
+            data=labeled_dialogs(chosen, turns),
+            scored=[d.id for d in chosen if d.id in reported],
+            trained=sum(1 for d in candidates if d.id in seen),
+            trained_by={v: sum(1 for d in candidates if d.id in ids) for v, ids in trained.items()},
+            teaching=len(teaching),
+        )
+
+    def _table3(
+        self, row: ModelVersion, loaded: LoadedModel, split: _Unseen, evaluated_on: str
+    ) -> VersionMetrics:
+        """One version's policy on `split`'s dialogs, re-filtered under its own θ."""
         from ozmimic.learning.dataset import build_dataset
         from ozmimic.learning.evaluation import reliability
         from ozmimic.learning.retrain import classification_metrics
 
-        row = self.versions.get(version_id)
-        if row is None:
-            raise NotFound(f"no model version {version_id}", field="version_id")
-        loaded = self._version(version_id)
-        if loaded.policy is None:
-            raise Conflict(f"model version {version_id} has no trained policy", field="version_id")
-        ids = self.repo.dialog_ids(f, limit)
-        trained = trained_on(row)
-        candidates = self.repo.dialogs(ids)
-        seen = sum(1 for d in candidates if d.id in trained)
-        teaching = sum(1 for d in candidates if d.id not in trained and is_teaching_dialog(d))
-        chosen = [d for d in candidates if d.id not in trained and not is_teaching_dialog(d)]
-        data = labeled_dialogs(chosen, self.repo.turns_of([d.id for d in chosen]))
-        dataset = build_dataset(loaded.tracker, data)
+        assert loaded.policy is not None
+        dataset = build_dataset(loaded.tracker, split.data)
         if len(dataset) == 0:
             raise Conflict(
-                f"no labeled turn to evaluate version {version_id} on: the chosen dialogs "
-                f"are all ones it was trained on ({seen}) or teaching dialogs ({teaching})"
+                f"no labeled turn to evaluate version {row.id} on: the chosen dialogs are "
+                f"all ones it (or the version it is compared with) was trained on "
+                f"({split.trained}) or teaching dialogs ({split.teaching})"
             )
         predicted = loaded.policy.predict(dataset.X)
         present = {str(v) for v in dataset.y} | {str(v) for v in predicted}
@@ -176,8 +238,8 @@ class Evaluator:
         metrics = classification_metrics(dataset.y, predicted, labels)
         calibration = reliability(loaded.policy, dataset.X, dataset.y)
         return VersionMetrics(
-            model_version_id=version_id,
-            n_dialogs=len(data),
+            model_version_id=row.id,
+            n_dialogs=len(split.data),
             n_turns=len(dataset),
             labels=labels,
             per_act={a: ActMetrics(**m) for a, m in metrics["per_act"].items()},
@@ -185,13 +247,10 @@ class Evaluator:
             accuracy=metrics["accuracy"],
             macro_f1=metrics["macro_f1"],
             stored=row.metrics or {},
-            evaluated_on=(
-                f"{len(data)} dialogs version {version_id} was not trained on (held out from "
-                f"its retrain, or ended after it); left out: {seen} it was trained on, "
-                f"{teaching} teaching dialogs"
-            ),
-            left_out_trained=seen,
-            left_out_teaching=teaching,
+            evaluated_on=evaluated_on,
+            dialog_ids=split.scored,
+            left_out_trained=split.trained,
+            left_out_teaching=split.teaching,
             calibration=None if calibration is None else Calibration(**calibration),
         )
 

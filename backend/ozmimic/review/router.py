@@ -36,6 +36,7 @@ from ozmimic.review.schemas import (
     TagCount,
     TagIn,
     TurnLabelIn,
+    VersionComparison,
     VersionMetrics,
 )
 from ozmimic.review.service import ReviewService, model_for
@@ -258,10 +259,30 @@ def get_version_metrics(
     tag: Annotated[str | None, Query(pattern=TAG_PATTERN)] = None,
     last: Annotated[int, Query(ge=1, le=2000, description="newest N ended dialogs")] = 500,
 ) -> VersionMetrics:
-    """Table 3: per-act precision/recall and the confusion matrix of a version's policy on
-    the labeled turns of ended, non-excluded dialogs (optionally one tag)."""
+    """Table 3: per-act precision/recall, the confusion matrix and the reliability curve of
+    a version's policy on the labeled turns of ended, non-excluded dialogs (optionally one
+    tag) that it was not trained on, teaching dialogs left out; `evaluated_on` says which."""
     f = DialogFilter(status="ended", excluded=False, tag=tag)
     return Evaluator(session, runtime).version_metrics(version_id, f, last)
+
+
+@router.get(
+    "/metrics/compare", operation_id="compareVersionMetrics", response_model=VersionComparison
+)
+def compare_version_metrics(
+    a: Annotated[int, Query(ge=1, le=2**31 - 1, description="one model version")],
+    b: Annotated[int, Query(ge=1, le=2**31 - 1, description="the other model version")],
+    _: People,
+    session: ReadSessionDep,
+    runtime: RuntimeDep,
+    tag: Annotated[str | None, Query(pattern=TAG_PATTERN)] = None,
+    last: Annotated[int, Query(ge=1, le=2000, description="newest N ended dialogs")] = 500,
+) -> VersionComparison:
+    """Table 3 of two versions side by side on the same dialogs: the labeled turns of the
+    ended, non-excluded dialogs (optionally one tag) that neither version was trained on,
+    teaching dialogs left out."""
+    f = DialogFilter(status="ended", excluded=False, tag=tag)
+    return Evaluator(session, runtime).compare(a, b, f, last)
 
 
 @router.get(

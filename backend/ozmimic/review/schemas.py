@@ -203,11 +203,22 @@ class VersionMetrics(BaseModel):
     macro_f1: float | None
     stored: dict[str, Any] = Field(description="The metrics saved when the version was trained")
     evaluated_on: str = Field(description="Which dialogs were scored, in words")
+    dialog_ids: list[int] = Field(description="The dialogs scored (with a reported turn)")
     left_out_trained: int = Field(
         description="Chosen dialogs left out: the version trained on them"
     )
     left_out_teaching: int = Field(description="Chosen dialogs left out: teaching dialogs")
     calibration: Calibration | None = Field(description="Reliability curve and ECE")
+
+
+class VersionComparison(BaseModel):
+    """Two versions' Table 3 on the same dialogs: the chosen ones NEITHER version was
+    trained on (teaching dialogs left out), each policy on beliefs under its own θ."""
+
+    a: VersionMetrics
+    b: VersionMetrics
+    dialog_ids: list[int] = Field(description="The dialogs both tables scored")
+    evaluated_on: str = Field(description="Which dialogs were scored, in words")
 
 
 class ParameterSeries(BaseModel):

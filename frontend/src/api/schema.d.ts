@@ -791,6 +791,28 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/review/metrics/compare": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Compare Version Metrics
+         * @description Table 3 of two versions side by side on the same dialogs: the labeled turns of the
+         *     ended, non-excluded dialogs (optionally one tag) that neither version was trained on,
+         *     teaching dialogs left out.
+         */
+        get: operations["compareVersionMetrics"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/review/metrics/interventions": {
         parameters: {
             query?: never;
@@ -840,8 +862,9 @@ export interface paths {
         };
         /**
          * Get Version Metrics
-         * @description Table 3: per-act precision/recall and the confusion matrix of a version's policy on
-         *     the labeled turns of ended, non-excluded dialogs (optionally one tag).
+         * @description Table 3: per-act precision/recall, the confusion matrix and the reliability curve of
+         *     a version's policy on the labeled turns of ended, non-excluded dialogs (optionally one
+         *     tag) that it was not trained on, teaching dialogs left out; `evaluated_on` says which.
          */
         get: operations["getVersionMetrics"];
         put?: never;
@@ -2490,6 +2513,25 @@ export interface components {
             states: string[];
         };
         /**
+         * VersionComparison
+         * @description Two versions' Table 3 on the same dialogs: the chosen ones NEITHER version was
+         *     trained on (teaching dialogs left out), each policy on beliefs under its own θ.
+         */
+        VersionComparison: {
+            a: components["schemas"]["VersionMetrics"];
+            b: components["schemas"]["VersionMetrics"];
+            /**
+             * Dialog Ids
+             * @description The dialogs both tables scored
+             */
+            dialog_ids: number[];
+            /**
+             * Evaluated On
+             * @description Which dialogs were scored, in words
+             */
+            evaluated_on: string;
+        };
+        /**
          * VersionMetrics
          * @description Table 3 for one version: its policy on the labeled turns of the chosen dialogs it
          *     was not trained on (teaching dialogs left out too), θ re-filtered.
@@ -2504,6 +2546,11 @@ export interface components {
              * @description rows: teacher label, cols: policy
              */
             confusion_matrix: number[][];
+            /**
+             * Dialog Ids
+             * @description The dialogs scored (with a reported turn)
+             */
+            dialog_ids: number[];
             /**
              * Evaluated On
              * @description Which dialogs were scored, in words
@@ -6020,6 +6067,72 @@ export interface operations {
             };
             /** @description What the path (or a query parameter) names does not exist */
             404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description A value is invalid; `message` and `errors` name the field */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before retrying */
+                    "Retry-After": number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    compareVersionMetrics: {
+        parameters: {
+            query: {
+                /** @description one model version */
+                a: number;
+                /** @description the other model version */
+                b: number;
+                tag?: string | null;
+                /** @description newest N ended dialogs */
+                last?: number;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["VersionComparison"];
+                };
+            };
+            /** @description No credentials; or an unknown, revoked or ownerless bearer token (its owner disabled, deleted or moved to another role); or an ended session */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Authenticated, but this role or robot may not do this (or a cookie request without X-CSRF-Token) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
