@@ -3,6 +3,8 @@ import type { AccuracyHistory, Agreement, ImportResult, InterventionHistory, Mod
 import { KAPPA_FORMULA, kappaSummary, kappaUndefinedBecause } from "./agreement";
 import { LineChartView } from "./LineChartView";
 import { versionColumns } from "./series";
+import { CompareCard } from "./CompareCard";
+import { Table3 } from "./Table3";
 import { VersionPicker } from "./VersionPicker";
 import { versionName } from "./versions";
 
@@ -26,6 +28,7 @@ export function Dashboard({ client }: { client: ReviewClient }) {
       )}
       <div class="wb-grid">
         <MetricsCard client={client} trained={trained} onError={fail} />
+        <CompareCard client={client} trained={trained} />
         <ParametersCard client={client} versions={versions} onError={fail} />
         <AccuracyCard client={client} versions={versions} onError={fail} />
         <InterventionsCard client={client} onError={fail} />
@@ -57,7 +60,6 @@ function MetricsCard({ client, trained, onError }: CardProps & { trained: ModelV
   useEffect(() => {
     if (version !== null) client.versionMetrics(version, tag || null).then(setMetrics, (e: unknown) => (setMetrics(null), onError(e)));
   }, [client, version, tag]);
-  const largest = Math.max(1, ...(metrics?.confusion_matrix.flat() ?? [1]));
   return (
     <article class="wb-card" data-card="metrics">
       <h2>Policy per dialog act (Table 3)</h2>
@@ -69,48 +71,7 @@ function MetricsCard({ client, trained, onError }: CardProps & { trained: ModelV
         <label>Tag <input value={tag} placeholder="all ended dialogs" onChange={(e) => setTag((e.currentTarget as HTMLInputElement).value)} /></label>
       </div>
       {trained.length === 0 && <p class="muted">No trained version yet: retrain first.</p>}
-      {metrics && (
-        <>
-          <p class="muted">
-            {metrics.n_turns} labeled turns of {metrics.n_dialogs} dialogs · accuracy {(metrics.accuracy ?? 0).toFixed(3)} · macro F1 {(metrics.macro_f1 ?? 0).toFixed(3)}
-          </p>
-          <table class="wb-table wb-per-act">
-            <thead>
-              <tr><th>act</th><th>precision</th><th>recall</th><th>support</th></tr>
-            </thead>
-            <tbody>
-              {metrics.labels.map((a) => (
-                <tr key={a}>
-                  <td><code>{a}</code></td>
-                  <td>{metrics.per_act[a]!.precision.toFixed(2)}</td>
-                  <td>{metrics.per_act[a]!.recall.toFixed(2)}</td>
-                  <td>{metrics.per_act[a]!.support}</td>
-                </tr>
-              ))}
-            </tbody>
-          </table>
-          <table class="wb-confusion" aria-label="confusion matrix (rows: teacher, columns: policy)">
-            <thead>
-              <tr>
-                <th>teacher ↓ policy →</th>
-                {metrics.labels.map((a) => <th key={a}>{a}</th>)}
-              </tr>
-            </thead>
-            <tbody>
-              {metrics.confusion_matrix.map((row, i) => (
-                <tr key={i}>
-                  <th>{metrics.labels[i]}</th>
-                  {row.map((n, j) => (
-                    <td key={j} style={{ background: `rgba(47, 126, 216, ${n / largest})`, color: n / largest > 0.5 ? "#fff" : undefined }}>
-                      {n}
-                    </td>
-                  ))}
-                </tr>
-              ))}
-            </tbody>
-          </table>
-        </>
-      )}
+      {metrics && <Table3 metrics={metrics} />}
     </article>
   );
 }

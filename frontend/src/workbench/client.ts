@@ -14,6 +14,7 @@ export type ReplayTurn = Schemas["ReplayTurn"];
 export type AnnotationEvent = Schemas["AnnotationEventOut"];
 export type Counterfactual = Schemas["Counterfactual"];
 export type VersionMetrics = Schemas["VersionMetrics"];
+export type VersionComparison = Schemas["VersionComparison"];
 export type ParameterHistory = Schemas["ParameterHistory"];
 export type AccuracyHistory = Schemas["AccuracyHistory"];
 export type InterventionHistory = Schemas["InterventionHistory"];
@@ -105,6 +106,10 @@ export function createReviewClient(baseUrl = "") {
     async versionMetrics(version: number, tag: string | null): Promise<VersionMetrics> {
       const query = tag ? { tag } : {};
       return ok(await client.GET("/api/v1/review/metrics/versions/{version_id}", { params: { path: { version_id: version }, query } }));
+    },
+    async compare(a: number, b: number, tag: string | null): Promise<VersionComparison> {
+      const query = tag ? { a, b, tag } : { a, b };
+      return ok(await client.GET("/api/v1/review/metrics/compare", { params: { query } }));
     },
     async parameters(variable: string): Promise<ParameterHistory> {
       return ok(await client.GET("/api/v1/review/metrics/parameters", { params: { query: { variable: [variable] } } }));
