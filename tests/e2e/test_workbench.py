@@ -107,6 +107,22 @@ def test_dashboard_draws_the_lifetime_charts_and_table_3(page: Page, recorded: L
     acts = metrics.locator(".wb-per-act tbody tr td:first-child").all_inner_texts()
     assert {"present", "offer_more", "end"} <= set(acts)
     expect(metrics.locator(".wb-confusion tbody tr")).to_have_count(len(acts))
+    # It says which dialogs it scored: only those the version was not trained on.
+    table = Rest(recorded.url, recorded.credentials.researcher_token).ok(
+        "GET", f"{REVIEW}/metrics/versions/2"
+    )
+    expect(metrics.get_by_test_id("evaluated-on")).to_have_text(
+        f"Scored on {table['evaluated_on']}."
+    )
+    expect(metrics.get_by_test_id("evaluated-on")).to_contain_text("not trained on")
+    expect(metrics.get_by_test_id("ece")).to_contain_text(f"{table['calibration']['ece']:.3f}")
+    # The reliability curve: confidence against accuracy, a point per bin.
+    reliability = "[data-card=metrics] [data-chart=reliability-v2]"
+    expect(page.locator(f"{reliability} canvas")).to_be_visible()
+    assert page.evaluate(PAINTED_PIXELS, reliability) > 1000
+    assert page.evaluate(SERIES_PIXELS, [reliability, *FIRST_SERIES_RGB]) > 20
+    if table["stored"].get("theta_choice"):
+        expect(metrics.get_by_test_id("theta-choice")).to_contain_text("Acts under")
     for chart in ("parameters", "accuracy", "interventions"):
         expect(page.locator(f"[data-chart={chart}] canvas")).to_be_visible()
     # Fig. 4 has a point per version; Fig. 5 one per trained version on the gt:demo subset.
@@ -204,3 +220,41 @@ def test_the_version_picker_lists_ids_and_marks_the_active_one(
     expect(picker).to_have_count(len(trained))
     if active[0] in trained:
         expect(picker.filter(has_text="(active)")).to_have_attribute("value", str(active[0]))
+
+
+# Last: it retrains a second version and records one more dialog.
+def test_two_versions_side_by_side_on_the_dialogs_neither_trained_on(
+    page: Page, recorded: LiveServer
+) -> None:
+    admin = Rest(recorded.url, recorded.admin_token, timeout=300)
+    second = admin.ok("POST", "/api/v1/models/retrain", json={})["version"]
+    assert second["has_policy"]
+    teach(robot_of(recorded), wizard_of(recorded), dialogs=1, script=SCRIPT)
+    researcher = Rest(recorded.url, recorded.credentials.researcher_token)
+    trained = [v["id"] for v in researcher.ok("GET", "/api/v1/models") if v["has_policy"]]
+    first = min(trained)
+    expected = researcher.ok(
+        "GET", f"{REVIEW}/metrics/compare", params={"a": first, "b": second["id"]}
+    )
+
+    open_workbench(page, recorded, "#/workbench/dashboard")
+    card = page.locator("[data-card=compare]")
+    card.get_by_test_id("compare-a").select_option(str(first))
+    card.get_by_test_id("compare-b").select_option(str(second["id"]))
+    tables = card.locator(".wb-table3")
+    expect(tables).to_have_count(2)
+    expect(tables.nth(0)).to_have_attribute("data-version", str(first))
+    expect(tables.nth(1)).to_have_attribute("data-version", str(second["id"]))
+    expect(card.get_by_test_id("compare-evaluated-on")).to_have_text(
+        f"Both scored on {expected['evaluated_on']}."
+    )
+    expect(card.get_by_test_id("compare-evaluated-on")).to_contain_text("neither version")
+    for table in tables.all():
+        expect(table.locator(".wb-per-act tbody tr").first).to_be_visible()
+        expect(table.locator("[data-chart^=reliability] canvas")).to_be_visible()
+    # Per-act differences: a row per act of either table, B − A.
+    acts = set(expected["a"]["labels"]) | set(expected["b"]["labels"])
+    expect(card.locator(".wb-act-diff tbody tr[data-act]:not([data-act=''])")).to_have_count(
+        len(acts)
+    )
+    page.screenshot(path=str(ARTIFACTS / "workbench-compare.png"), full_page=True)
