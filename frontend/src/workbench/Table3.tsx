@@ -21,8 +21,7 @@ export function Table3({ metrics, showEvaluatedOn = true }: { metrics: VersionMe
       </p>
       {theta && (
         <p class="wb-theta-choice" data-testid="theta-choice">
-          Acts under {thetaName(theta.chosen)}
-          {theta.reason ? `: ${theta.reason}` : ""}
+          Acts under {thetaName(theta.chosen)}.{theta.reason ? ` Why: ${theta.reason}` : ""}
         </p>
       )}
       {calibration ? (

@@ -59,7 +59,7 @@ export function thetaChoiceOf(stored: Record<string, unknown> | undefined): Thet
 /** "EM's new θ" / "the θ its wizards saw", for the card's sentence. */
 export function thetaName(chosen: string): string {
   if (chosen === "em") return "EM's new θ";
-  if (chosen === "kept") return "the θ its wizards saw (kept)";
+  if (chosen === "kept") return "the θ its wizards saw";
   return chosen;
 }
 

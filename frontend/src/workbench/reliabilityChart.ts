@@ -24,6 +24,8 @@ export class ReliabilityChart {
         height,
         legend: { show: true, live: false },
         cursor: { show: false },
+        // Room for a bin's circle at (1, 1), the top right corner, and its label.
+        padding: [18, 28, 0, 0],
         scales: { x: { time: false, range: [0, 1] }, y: { range: [0, 1] } },
         axes: [
           { ...unit, label: "confidence of the suggestion" },
@@ -71,7 +73,7 @@ export class ReliabilityChart {
       ctx.fillStyle = "rgba(47, 126, 216, 0.35)";
       ctx.fill();
       ctx.strokeStyle = stroke;
-      ctx.lineWidth = ratio;
+      ctx.lineWidth = 2 * ratio;
       ctx.stroke();
       ctx.fillStyle = "#1d2733";
       ctx.fillText(String(turns), cx + r + 2 * ratio, cy - r / 2);
