@@ -558,6 +558,8 @@ def robot_sim(
         f"({report.turns / max(report.seconds, 1e-9):.1f} turns/s); "
         f"observation p50 {report.p50_ms:.1f} ms, p99 {report.p99_ms:.1f} ms"
     )
+    if mode in ("autonomous", "dagger"):
+        console.print(report.agreement_line(teacher))
 
 
 @app.command()

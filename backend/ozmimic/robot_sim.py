@@ -43,6 +43,24 @@ class SimulationReport:
     observation_ms: list[float] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
     dialog_ids: list[int] = field(default_factory=list)
+    # Acts the policy decided (source "policy"), and how many of them the scripted wizard,
+    # deciding from the same belief, wanted too.
+    policy_turns: int = 0
+    policy_agreed: int = 0
+
+    @property
+    def agreement(self) -> float | None:
+        """Share of the policy's acts equal to the scripted wizard's; None without any."""
+        return self.policy_agreed / self.policy_turns if self.policy_turns else None
+
+    def agreement_line(self, teacher: str) -> str:
+        """What `ozmimic robot-sim` prints in autonomous and dagger mode."""
+        if self.agreement is None:
+            return f"agreement with the scripted {teacher} wizard: no act was the policy's"
+        return (
+            f"agreement of the policy's acts with the scripted {teacher} wizard: "
+            f"{self.agreement:.3f} ({self.policy_agreed} of {self.policy_turns} policy turns)"
+        )
 
     @property
     def p50_ms(self) -> float:
@@ -116,13 +134,16 @@ def _run_robot(
             dialog = robot.open_dialog(name, config.mode, beta=config.beta)
             belief: Mapping[str, Mapping[str, float]] = dialog.belief
             previous: str | None = None
-            turns = 0
+            turns = policy_turns = policy_agreed = 0
             for turn in range(1, MAX_TURNS + 1):
                 wanted = teacher.decide(_Marginals(belief), previous)
                 wizard.decide(dialog.id, turn, wanted)
                 action = robot.next_action(dialog.id, wait=10.0)
                 if action is None:
                     raise RuntimeError(f"dialog {dialog.id} turn {turn}: no act after 10 s")
+                if action.source == "policy":
+                    policy_turns += 1
+                    policy_agreed += action.action == wanted
                 observed = visitor(action.action)
                 started = time.perf_counter()
                 result = robot.observe(dialog.id, turn, **observed)
@@ -138,6 +159,8 @@ def _run_robot(
             with lock:
                 report.dialogs += 1
                 report.turns += turns
+                report.policy_turns += policy_turns
+                report.policy_agreed += policy_agreed
                 report.dialog_ids.append(dialog.id)
 
 

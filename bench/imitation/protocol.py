@@ -12,9 +12,14 @@ One *run* = one wizard family and one seed, against a real ``ozmimic serve`` of 
    with the act the wizard would have chosen from the same belief (the watcher: from the
    same true state). The wizard posts nothing (the dialogs stay unlabelled).
 4. ``dagger``: N_dagger dialogs (β as the server sets it), the visitors changing to the
-   second population halfway; the wizard labels every turn; the server retrains every E
-   ended dialogs by itself. Each version is scored on the turns it suggested, which all
-   belong to dialogs that ended after it was trained (checked against its ``data_window``).
+   second population halfway; the wizard labels every turn. Each version is scored on the
+   turns it suggested, which all belong to dialogs that ended after it was trained
+   (checked against its ``data_window``).
+
+The server retrains by itself every E ended dialogs (its scheduler, in every phase). The
+robots stop at each multiple of E until that retrain has stored its version, as if a
+dialog took minutes and a retrain seconds, as in a museum: so every version serves exactly
+the E dialogs after it (Algorithm 1), whatever this machine's load does to a retrain.
 
 Every turn's suggestion, version, source and label are read back from the server
 (``GET /api/v1/dialogs/{id}``) once the dialog is over; the wizard's choices (and, for a
@@ -23,25 +28,31 @@ wizard that slips on purpose, what its rules said) are kept on the bench's side.
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import random
 import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
+from contextlib import AbstractContextManager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from bench.imitation.visitors import make_visitor
-from bench.imitation.wizards import Wizard, get_wizard
+from bench.imitation.wizards import Marginals, Wizard, get_wizard
+
 from ozmimic.client import ApiError, OzmimicClient
+from ozmimic.settings import Settings
 
 PHASES = ("wizard", "autonomous", "dagger")
+DEFAULT_RETRAIN_EVERY = int(Settings.model_fields["retrain_every_dialogs"].default)
+DEFAULT_RETRAIN_EXECUTOR = str(Settings.model_fields["retrain_executor"].default)
 PHASE_CODE = {"wizard": 1, "autonomous": 2, "dagger": 3}
 ECE_BINS = 10
+_PREPARE_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -56,16 +67,37 @@ class ProtocolConfig:
     visitors_after: str = "restless"
     robots: int = 4
     max_turns: int = 40
+    # E: the server's default (ozmimic.settings: retrain_every_dialogs); set on the server
+    # only when it differs from that default.
+    retrain_every: int = DEFAULT_RETRAIN_EVERY
+    # The server's default is "process": a child at SCHED_IDLE, which on a shared 2-core
+    # machine (others' jobs, this bench's other runs) gets next to no CPU while anything
+    # else runs; the same retrain in a thread of the server (see the README of bench).
+    retrain_executor: str = "thread"
+    # Where the wizard reads b_{t-1}: "answer" — the belief the API returned for the dialog
+    # last (the POST /dialogs answer, then each observation's), checked against what
+    # GET /api/v1/dialogs/{id} stores once the dialog is over; "dialog" — a GET of the
+    # dialog before every decision, as a console would (one more request per turn).
+    wizard_reads: str = "answer"
     extra_env: dict[str, str] = field(default_factory=dict)
 
     @classmethod
-    def quick(cls) -> ProtocolConfig:
-        return cls(
-            wizard_dialogs=12,
-            autonomous_dialogs=6,
-            dagger_dialogs=16,
-            extra_env={"OZMIMIC_RETRAIN_EVERY_DIALOGS": "4"},
-        )
+    def quick(cls, **overrides: Any) -> ProtocolConfig:
+        values: dict[str, Any] = {
+            "wizard_dialogs": 12,
+            "autonomous_dialogs": 4,
+            "dagger_dialogs": 16,
+            "retrain_every": 4,
+        }
+        return cls(**{**values, **overrides})
+
+    def server_env(self) -> dict[str, str]:
+        env = dict(self.extra_env)
+        if self.retrain_every != DEFAULT_RETRAIN_EVERY:
+            env["OZMIMIC_RETRAIN_EVERY_DIALOGS"] = str(self.retrain_every)
+        if self.retrain_executor != DEFAULT_RETRAIN_EXECUTOR:
+            env["OZMIMIC_RETRAIN_EXECUTOR"] = self.retrain_executor
+        return env
 
     def population(self, phase: str, index: int) -> str:
         if phase == "dagger" and index >= self.dagger_dialogs // 2:
@@ -103,6 +135,7 @@ class DialogRecord:
     beta: float
     turns: list[TurnRecord]
     ended_by: str  # end_act | max_turns
+    belief_mismatches: int = 0  # decisions made from a belief the dialog does not store
 
 
 # ---- the server --------------------------------------------------------------------------
@@ -120,13 +153,18 @@ class Server:
 def start_server(directory: Path, extra_env: dict[str, str] | None = None) -> Server:
     """``ozmimic serve`` on a free loopback port and a fresh, migrated SQLite file, with the
     accounts the tests seed (tests/fixtures: the same helpers bench/api.py uses)."""
+    from tests.fixtures import live_server
     from tests.fixtures.database import sqlite_database
     from tests.fixtures.live_server import LiveServer
     from tests.fixtures.seeding import seed_accounts
 
-    database = sqlite_database(directory)
-    url = database.__enter__()
-    credentials = seed_accounts(url)
+    # A start costs ~14 s of CPU (imports); on this shared machine that can be minutes.
+    live_server.START_TIMEOUT_SECONDS = max(live_server.START_TIMEOUT_SECONDS, 600.0)
+
+    with _PREPARE_LOCK:  # alembic's migration context is global to the process
+        database = sqlite_database(directory)
+        url = database.__enter__()
+        credentials = seed_accounts(url)
     server = LiveServer(url, credentials, directory / "server.log", extra_env=extra_env or {})
     server.start()
 
@@ -170,9 +208,9 @@ def create_robot_tokens(server: Server, names: Sequence[str]) -> list[str]:
     admin = Rest(server.url, server.admin_token)
     try:
         return [
-            admin.post("/api/v1/tokens", {"name": n, "role": "robot", "robot": n}, idempotent=False)[
-                "token"
-            ]
+            admin.post(
+                "/api/v1/tokens", {"name": n, "role": "robot", "robot": n}, idempotent=False
+            )["token"]
             for n in names
         ]
     finally:
@@ -210,25 +248,38 @@ def run_dialog(
     dialog_id = int(opened["id"])
     base = f"/api/v1/dialogs/{dialog_id}"
     choices: dict[int, tuple[str, str]] = {}
+    seen: dict[int, Marginals] = {}  # the belief each decision was made from
+    belief: Marginals = opened["belief"]  # b_0, as the API returned it
     ended_by = "max_turns"
     for turn in range(1, config.max_turns + 1):
-        # The wizard's console: the dialog as the API shows it, b_{t-1} for the current turn.
-        shown = wizard_rest.get(base)
-        if shown["turn"] != turn:
-            raise RuntimeError(f"dialog {dialog_id}: the server is at turn {shown['turn']}")
-        choice = wizard.choose(shown["belief"], visitor.truth, slips)
+        if config.wizard_reads == "dialog":
+            # The wizard's console: the dialog as the API shows it, b_{t-1} for turn t.
+            shown = wizard_rest.get(base)
+            if shown["turn"] != turn:
+                raise RuntimeError(f"dialog {dialog_id}: the server is at turn {shown['turn']}")
+            belief = shown["belief"]
+        seen[turn] = belief
+        choice = wizard.choose(belief, visitor.truth, slips)
         choices[turn] = (choice.act, choice.rule)
         if phase != "autonomous":
             wizard_rest.post(f"{base}/decisions", {"turn": turn, "action": choice.act})
         action = robot.next_action(dialog_id)
         observed = visitor.react(action["action"])
         result = robot.post(f"{base}/observations", {"turn": turn, **observed})
+        belief = result["belief"]  # b_t: what the wizard decides turn t + 1 from
         if result["done"]:
             ended_by = "end_act"
             break
     else:
         robot.post(f"{base}/end", {"reason": "max_turns"}, idempotent=False)
     detail = wizard_rest.get(base)
+    # The belief each decision was made from must be the one the dialog stores: b_0 is the
+    # dialog's first, b_{t-1} the belief stored with turn t - 1.
+    stored_beliefs = {int(t["turn"]) + 1: t["belief"] for t in detail["turns"]}
+    mismatches = 0
+    for number, belief_seen in seen.items():
+        stored_belief = stored_beliefs.get(number) if number > 1 else opened["belief"]
+        mismatches += not _same_marginals(belief_seen, stored_belief)
     turns = []
     for stored in detail["turns"]:
         number = int(stored["turn"])
@@ -258,6 +309,15 @@ def run_dialog(
         beta=float(detail["beta"]),
         turns=turns,
         ended_by=ended_by,
+        belief_mismatches=mismatches,
+    )
+
+
+def _same_marginals(a: Marginals | None, b: Marginals | None, tol: float = 1e-9) -> bool:
+    if a is None or b is None or a.keys() != b.keys():
+        return False
+    return all(
+        a[v].keys() == b[v].keys() and all(abs(a[v][k] - b[v][k]) <= tol for k in a[v]) for v in a
     )
 
 
@@ -270,10 +330,12 @@ def run_phase(
     seed: int,
     config: ProtocolConfig,
     on_dialog: Callable[[DialogRecord], None] | None = None,
+    first_index: int = 0,
 ) -> list[DialogRecord]:
-    """``n_dialogs`` dialogs of ``phase``, a few robots at once (one thread each)."""
+    """Dialogs ``first_index`` … ``first_index + n_dialogs - 1`` of ``phase``, a few robots
+    at once (one thread each)."""
     pending: queue.Queue[int] = queue.Queue()
-    for index in range(n_dialogs):
+    for index in range(first_index, first_index + n_dialogs):
         pending.put(index)
     records: dict[int, DialogRecord] = {}
     errors: list[BaseException] = []
@@ -317,9 +379,7 @@ def retrain_now(server: Server, timeout: float = 300.0) -> dict[str, Any]:
     try:
         while True:
             try:
-                result: dict[str, Any] = admin.post(
-                    "/api/v1/models/retrain", {}, idempotent=False
-                )
+                result: dict[str, Any] = admin.post("/api/v1/models/retrain", {}, idempotent=False)
                 return result
             except ApiError as error:
                 busy = error.status_code == 409 and error.body.get("status") == "skipped"
@@ -434,6 +494,8 @@ class RunResult:
     dagger: dict[str, Any]
     demonstration_versions: list[dict[str, Any]]
     versions: list[dict[str, Any]]
+    retrain_waits: list[dict[str, Any]]
+    checks: dict[str, int]
     timings: dict[str, float]
     dialogs: list[dict[str, Any]] = field(default_factory=list, repr=False)
 
@@ -458,7 +520,83 @@ def _version_summary(v: dict[str, Any]) -> dict[str, Any]:
         "estimator": metrics.get("estimator"),
         "cv_accuracy": metrics.get("accuracy"),
         "held_out_accuracy": metrics.get("held_out_accuracy"),
+        "retrain_seconds": (v.get("timings") or {}).get("total_seconds"),
     }
+
+
+def wait_for_version(
+    server: Server, covering: int, known: set[int], timeout: float = 300.0
+) -> dict[str, Any]:
+    """Wait for a new version whose data window holds dialog ``covering`` (the scheduler's
+    retrain after the last E dialogs); its id and how long it took, or a timeout."""
+    started = time.monotonic()
+    while True:
+        for version in list_versions(server):
+            if int(version["id"]) not in known and covering in (version.get("data_window") or []):
+                return {
+                    "version": int(version["id"]),
+                    "seconds": time.monotonic() - started,
+                    "activated": bool(version["active"]),
+                    "timed_out": False,
+                }
+        if time.monotonic() - started > timeout:
+            return {"version": None, "seconds": timeout, "timed_out": True}
+        time.sleep(0.25)
+
+
+class Lifetime:
+    """The dialogs of one run in order, stopping at every E ended dialogs for the server's
+    own retrain (see the module docstring)."""
+
+    def __init__(
+        self,
+        server: Server,
+        robots: Sequence[tuple[str, str]],
+        wizard: Wizard,
+        seed: int,
+        config: ProtocolConfig,
+        on_dialog: Callable[[DialogRecord], None] | None,
+    ) -> None:
+        self.server, self.robots, self.wizard = server, robots, wizard
+        self.seed, self.config, self.on_dialog = seed, config, on_dialog
+        self.ended = 0  # dialogs ended so far
+        self.watermark = 0  # dialogs ended when the last version was trained
+        self.waits: list[dict[str, Any]] = []
+        self.known = {int(v["id"]) for v in list_versions(server)}
+
+    def run(self, phase: str, n: int, *, wait_at_end: bool = True) -> list[DialogRecord]:
+        records: list[DialogRecord] = []
+        every = self.config.retrain_every
+        while len(records) < n:
+            room = n - len(records) if every <= 0 else every - (self.ended - self.watermark)
+            chunk = min(room, n - len(records))
+            offset = len(records)
+            batch = run_phase(
+                self.server,
+                self.robots,
+                self.wizard,
+                phase,
+                chunk,
+                self.seed,
+                self.config,
+                self.on_dialog,
+                first_index=offset,
+            )
+            records.extend(batch)
+            self.ended += len(batch)
+            at_boundary = every > 0 and self.ended - self.watermark >= every
+            if at_boundary and (wait_at_end or len(records) < n):
+                waited = wait_for_version(self.server, batch[-1].id, self.known)
+                waited.update(phase=phase, after_dialogs=self.ended)
+                self.waits.append(waited)
+                self.retrained(waited.get("version"))
+        return records
+
+    def retrained(self, version: int | None) -> None:
+        self.watermark = self.ended
+        self.known = {int(v["id"]) for v in list_versions(self.server)}
+        if version is not None:
+            self.known.add(version)
 
 
 def run_protocol(
@@ -467,8 +605,12 @@ def run_protocol(
     config: ProtocolConfig,
     progress: Progress | None = None,
     directory: Path | None = None,
+    start_lock: AbstractContextManager[Any] | None = None,
 ) -> RunResult:
-    """The whole protocol for one wizard and seed against a server of its own."""
+    """The whole protocol for one wizard and seed against a server of its own.
+
+    ``start_lock``, if given, is held while the server starts: runs in parallel then start
+    their servers one after another (each start is seconds of imports), not all at once."""
     wizard = get_wizard(wizard_name)
     timings: dict[str, float] = {}
     started = time.perf_counter()
@@ -481,34 +623,38 @@ def run_protocol(
             progress(record.phase, done)
 
     with tempfile.TemporaryDirectory(prefix="ozmimic-imitation-") as tmp:
-        server = start_server(directory or Path(tmp), config.extra_env)
+        with start_lock or contextlib.nullcontext():
+            server = start_server(directory or Path(tmp), config.server_env())
         try:
             timings["server_start_seconds"] = time.perf_counter() - started
             names = [f"bench-{wizard_name}-{seed}-{i}" for i in range(config.robots)]
             robots = list(zip(names, create_robot_tokens(server, names), strict=True))
             if progress is not None:
                 progress("wizard", 0)
+            life = Lifetime(server, robots, wizard, seed, config, count)
 
-            def phase(mode: str, n: int) -> list[DialogRecord]:
+            def phase(mode: str, n: int, **kwargs: Any) -> list[DialogRecord]:
                 began = time.perf_counter()
-                out = run_phase(server, robots, wizard, mode, n, seed, config, count)
+                out = life.run(mode, n, **kwargs)
                 timings[f"{mode}_seconds"] = time.perf_counter() - began
                 return out
 
-            demonstrations = phase("wizard", config.wizard_dialogs)
+            # The retrain after the demonstrations is ours, not the scheduler's.
+            demonstrations = phase("wizard", config.wizard_dialogs, wait_at_end=False)
             began = time.perf_counter()
             retrained = retrain_now(server)
+            life.retrained(int(retrained["version"]["id"]))
             timings["retrain_seconds"] = time.perf_counter() - began
             after_demo = active_version(list_versions(server))
-            demo_ids = {d.id for d in demonstrations}
-            learnt = sorted(demo_ids & set(after_demo.get("data_window") or []))
+            learnt = {d.id for d in demonstrations} & set(after_demo.get("data_window") or [])
             autonomous = phase("autonomous", config.autonomous_dialogs)
-            dagger = phase("dagger", config.dagger_dialogs)
+            dagger = phase("dagger", config.dagger_dialogs, wait_at_end=False)
             versions = list_versions(server)
         finally:
             server.stop()
-    auto_turns = [t for d in autonomous for t in d.turns]
-    auto_versions = sorted({t.version for t in auto_turns if t.version is not None})
+    everything = [*demonstrations, *autonomous, *dagger]
+    auto_all = [t for d in autonomous for t in d.turns]
+    auto_turns = [t for t in auto_all if t.version == after_demo["id"]]
     dagger_turns = [t for d in dagger for t in d.turns]
     timings["total_seconds"] = time.perf_counter() - started
     return RunResult(
@@ -518,8 +664,8 @@ def run_protocol(
         autonomous={
             **score_turns(auto_turns),
             "dialogs": len(autonomous),
-            "versions": auto_versions,
-            "active_version": after_demo["id"],
+            "version": after_demo["id"],
+            "other_version_turns": len(auto_all) - len(auto_turns),
             "demonstrations_learnt": len(learnt),
             "demonstrations": len(demonstrations),
             "mean_turns": float(np.mean([len(d.turns) for d in autonomous])) if autonomous else 0,
@@ -537,9 +683,24 @@ def run_protocol(
             "dialogs": len(dagger),
             "mean_turns": float(np.mean([len(d.turns) for d in dagger])) if dagger else 0,
             "ended_by_max_turns": sum(d.ended_by == "max_turns" for d in dagger),
+            **{
+                f"{population}_{k}": v
+                for population in sorted({d.population for d in dagger})
+                for k, v in score_turns(
+                    [t for d in dagger if d.population == population for t in d.turns]
+                ).items()
+                if k in ("agreement", "agreement_rule", "turns")
+            },
         },
         demonstration_versions=score_versions(demonstrations, versions),
         versions=[_version_summary(v) for v in versions],
+        retrain_waits=life.waits,
+        checks={
+            "dialogs": len(everything),
+            "turns": sum(len(d.turns) for d in everything),
+            "belief_mismatches": sum(d.belief_mismatches for d in everything),
+            "retrain_waits_timed_out": sum(bool(w.get("timed_out")) for w in life.waits),
+        },
         timings=timings,
         dialogs=[
             {
@@ -552,6 +713,6 @@ def run_protocol(
                 "ended_by": d.ended_by,
                 "turns": [asdict(t) for t in d.turns],
             }
-            for d in (*demonstrations, *autonomous, *dagger)
+            for d in everything
         ],
     )

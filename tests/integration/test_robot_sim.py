@@ -1,0 +1,102 @@
+"""`ozmimic robot-sim` against a real server: in autonomous and dagger mode it reports how
+often the policy's acts were the scripted wizard's, and that figure is what the server
+stored (robot-sim's wizard labels every turn it did not decide)."""
+
+from __future__ import annotations
+
+import re
+
+import httpx
+import pytest
+from tests.fixtures.live_server import LiveServer
+from typer.testing import CliRunner
+
+from ozmimic.cli import app as cli_app
+from ozmimic.client import WizardClient
+from ozmimic.robot_sim import SimulationConfig, SimulationReport, run_simulation
+
+AGREEMENT = re.compile(
+    r"agreement of the policy's acts with the scripted polite wizard: "
+    r"(?P<value>\d\.\d{3}) \((?P<agreed>\d+) of (?P<turns>\d+) policy turns\)"
+)
+
+
+def _stored_agreement(server: LiveServer, dialog_ids: list[int]) -> tuple[int, int]:
+    """(policy turns whose act equals the wizard's label, policy turns), from the server."""
+    agreed = turns = 0
+    headers = {"Authorization": f"Bearer {server.admin_token}"}
+    with httpx.Client(base_url=server.url, headers=headers, timeout=30) as http:
+        for dialog_id in dialog_ids:
+            for turn in http.get(f"/api/v1/dialogs/{dialog_id}").json()["turns"]:
+                if turn["source"] == "policy":
+                    turns += 1
+                    agreed += turn["act"] == turn["label"]
+    return agreed, turns
+
+
+def _config(server: LiveServer, mode: str, **kwargs: object) -> SimulationConfig:
+    values: dict[str, object] = {
+        "url": server.url,
+        "admin_token": server.admin_token,
+        "robots": 1,
+        "dialogs_per_robot": 2,
+        "mode": mode,
+        "robot_prefix": f"sim-{mode}",
+    }
+    values.update(kwargs)
+    return SimulationConfig(**values)  # type: ignore[arg-type]
+
+
+def test_agreement_line_of_a_report() -> None:
+    report = SimulationReport(policy_turns=8, policy_agreed=6)
+    assert report.agreement == 0.75
+    assert AGREEMENT.fullmatch(report.agreement_line("polite"))
+    assert SimulationReport().agreement is None
+    assert "no act was the policy's" in SimulationReport().agreement_line("polite")
+
+
+@pytest.mark.slow
+def test_robot_sim_reports_the_policys_agreement_with_its_wizard(live_server: LiveServer) -> None:
+    demonstrations = run_simulation(_config(live_server, "wizard", dialogs_per_robot=4))
+    assert not demonstrations.errors
+    assert demonstrations.policy_turns == 0 and demonstrations.agreement is None
+    with WizardClient(live_server.url, live_server.admin_token) as admin:
+        assert admin.retrain()["activated"]
+
+    autonomous = run_simulation(_config(live_server, "autonomous", seed=1))
+    assert not autonomous.errors
+    assert autonomous.policy_turns == autonomous.turns > 0
+    assert autonomous.agreement is not None and 0.0 <= autonomous.agreement <= 1.0
+    agreed, turns = _stored_agreement(live_server, autonomous.dialog_ids)
+    assert (autonomous.policy_agreed, autonomous.policy_turns) == (agreed, turns)
+
+    # The command prints it (dagger with β = 0: the policy decides every turn).
+    result = CliRunner().invoke(
+        cli_app,
+        [
+            "robot-sim",
+            "--url",
+            live_server.url,
+            "--token",
+            live_server.admin_token,
+            "--robots",
+            "1",
+            "--dialogs",
+            "1",
+            "--mode",
+            "dagger",
+            "--beta",
+            "0",
+            "--seed",
+            "2",
+        ],
+        terminal_width=200,
+    )
+    assert result.exit_code == 0, result.output
+    printed = AGREEMENT.search(" ".join(result.output.split()))  # rich wraps at 80 columns
+    assert printed is not None, result.output
+    assert 0.0 <= float(printed["value"]) <= 1.0
+    assert int(printed["agreed"]) <= int(printed["turns"])
+    assert float(printed["value"]) == pytest.approx(
+        int(printed["agreed"]) / int(printed["turns"]), abs=5e-4
+    )
