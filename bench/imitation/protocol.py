@@ -606,11 +606,14 @@ def run_protocol(
     progress: Progress | None = None,
     directory: Path | None = None,
     start_lock: AbstractContextManager[Any] | None = None,
+    server: Server | None = None,
 ) -> RunResult:
     """The whole protocol for one wizard and seed against a server of its own.
 
     ``start_lock``, if given, is held while the server starts: runs in parallel then start
-    their servers one after another (each start is seconds of imports), not all at once."""
+    their servers one after another (each start is seconds of imports), not all at once.
+    ``server``: a fresh server started by the caller with ``config.server_env()`` (the
+    tests' ``live_server_factory``); it is left running."""
     wizard = get_wizard(wizard_name)
     timings: dict[str, float] = {}
     started = time.perf_counter()
@@ -623,8 +626,9 @@ def run_protocol(
             progress(record.phase, done)
 
     with tempfile.TemporaryDirectory(prefix="ozmimic-imitation-") as tmp:
-        with start_lock or contextlib.nullcontext():
-            server = start_server(directory or Path(tmp), config.server_env())
+        if server is None:
+            with start_lock or contextlib.nullcontext():
+                server = start_server(directory or Path(tmp), config.server_env())
         try:
             timings["server_start_seconds"] = time.perf_counter() - started
             names = [f"bench-{wizard_name}-{seed}-{i}" for i in range(config.robots)]
