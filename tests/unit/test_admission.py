@@ -12,7 +12,6 @@ import httpx
 from ozmimic.client import retry_after_seconds
 from ozmimic.ops.admission import AdmissionGate, counted
 
-
 T = TypeVar("T")
 
 
