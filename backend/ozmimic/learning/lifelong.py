@@ -69,7 +69,8 @@ def run_dialog(
 ) -> DialogRun:
     """One dialog under π_i; the teacher labels every visited belief b_{t-1}.
 
-    At `max_turns` the end act is executed (the label stays the teacher's choice).
+    At `max_turns` the end act is executed (the label stays the teacher's choice). The
+    dialog keeps the posteriors it tracked and, as `shown`, the φ each label was given on.
     """
     user_type = env.reset(dialog_number)
     state = tracker.initial_state()
@@ -96,8 +97,15 @@ def run_dialog(
         previous = act
         if act == end_act:
             break
+    # `shown`: the φ each label was given on (Algorithm 1's pairs (b, π*(b)) as visited),
+    # kept for a retraining that pairs labels with the belief their teacher saw.
     dialog = LabeledDialog(
-        acts=acts, evidence=evidence, labels=labels, user_type=user_type, posteriors=posteriors
+        acts=acts,
+        evidence=evidence,
+        labels=labels,
+        user_type=user_type,
+        posteriors=posteriors,
+        shown=[p.features for p in posteriors[:-1]],
     )
     return DialogRun(dialog=dialog, teacher_turns=teacher_turns, user_type=user_type)
 

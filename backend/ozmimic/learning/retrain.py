@@ -50,9 +50,10 @@ class RetrainConfig:
     - `augment`: given the new θ, extra labeled dialogs for the classifier only (e.g.
       dialogs sampled from θ with a scripted teacher, section 4 step 3); they are in
       every training fold and never scored, and EM does not see them.
-    - `teacher_queries`: also ask `relabel` (the scripted teacher) about beliefs next to
-      its decision boundaries around every turn of `dialogs` (`learning.queries`); a
-      query trains only the cross-validation folds its turn trains.
+    - `teacher_queries`: also ask `query_teacher` (else `relabel`; a scripted teacher)
+      about beliefs next to its decision boundaries around every turn of `dialogs`
+      (`learning.queries`); a query trains only the cross-validation folds its turn
+      trains. `query_teacher` lets the queries be measured without relabelling.
     - `group_folds`, `calibrate`, `pairing`: see `LearningConfig`. The defaults here are
       the older experiment's; `from_learning(SERVICE_LEARNING)` is what the service runs.
     """
@@ -74,6 +75,7 @@ class RetrainConfig:
         default=None, repr=False
     )
     teacher_queries: bool = False
+    query_teacher: Labeler | None = field(default=None, repr=False)
     group_folds: bool = False
     calibrate: bool = False
     pairing: Pairing = "rebuilt"
@@ -194,7 +196,9 @@ def retrain(
     extra = None
     X, y, train_only = dataset.X, dataset.y, np.zeros(len(dataset), dtype=bool)
     if config.augment is not None:
-        extra = build_dataset(tracker, config.augment(model), relabel=config.relabel)
+        extra = build_dataset(
+            tracker, config.augment(model), relabel=config.relabel, pairing=config.pairing
+        )
         X = np.vstack([X, extra.X])
         y = np.concatenate([y, extra.y])
         train_only = np.concatenate([train_only, np.ones(len(extra), dtype=bool)])
@@ -202,9 +206,10 @@ def retrain(
     origin = np.full(y.size, -1, dtype=np.int64)
     queries = None
     if config.teacher_queries:
-        if config.relabel is None:
-            raise ValueError("teacher_queries needs a scripted teacher (relabel)")
-        queries = BoundaryQueries(config.relabel, tuple(tracker.feature_names)).query(dataset.X)
+        asked = config.query_teacher or config.relabel
+        if asked is None:
+            raise ValueError("teacher_queries needs a scripted teacher (query_teacher or relabel)")
+        queries = BoundaryQueries(asked, tuple(tracker.feature_names)).query(dataset.X)
         X = np.vstack([X, queries.X])
         y = np.concatenate([y, queries.y])
         train_only = np.concatenate([train_only, np.ones(len(queries), dtype=bool)])

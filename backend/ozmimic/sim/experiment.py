@@ -1,15 +1,15 @@
 """The paper's evaluation (section 5): demonstrations, then Algorithm 1 over a lifetime.
 
-For each teacher: record and learn from demonstrations (π*, θ_0), build the ground-truth
-subsets, then run the lifelong loop twice — *static* (θ_0 kept) and *dynamic* (θ
-re-learned by EM from the last H dialogs) — while the users change abruptly.
+For each protocol (`sim.protocols`; ``paper`` by default) and teacher: record and learn
+from demonstrations (steps 1–8: π*, θ_0), then run Algorithm 1 twice — *static* (the
+hand-crafted θ throughout, the paper's "hand-crafted model") and *dynamic* (θ re-learned
+by EM from the last H dialogs) — while the users change abruptly.
 
-Ground truth (Fig. 5). The teacher's demonstration dialogs with each user type form one
-subset (7 dialogs each, as in the paper). Their labels are the teacher's decisions on
-the beliefs a wizard would have *with that user type's own dynamics*: θ_k, learned by
-EM from many teacher dialogs with user type k. An effective policy (θ_i, π̂_i) is scored
-by filtering the subset's dialogs with θ_i and comparing π̂_i's acts with those labels,
-so it scores well when it acts as the teacher would if it knew the current users.
+Ground truth (Fig. 5). The 21 dialogs the teacher recorded with users in the
+demonstrations, 7 per user type, with the labels the teacher gave while recording them.
+An effective policy (θ_i, π̂_i) filters a subset's dialogs with θ_i and is scored
+against those labels. No lifelong training set ever holds one of these dialogs (the
+``teacher_dataset`` addition joins D_T without them).
 """
 
 from __future__ import annotations
@@ -18,32 +18,32 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, wait
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ozmimic.belief import BeliefTracker, DialogModel
+from ozmimic.belief import BeliefTracker, DialogModel, Posterior
 from ozmimic.domain import load_domain
-from ozmimic.learning.dataset import LabeledDialog, build_dataset, with_posteriors
+from ozmimic.learning.config import SimulationOptions
+from ozmimic.learning.dataset import LabeledDialog, Labeler, build_dataset, with_posteriors
 from ozmimic.learning.evaluation import cross_validated_metrics
-from ozmimic.learning.lifelong import (
-    BetaSchedule,
-    Iteration,
-    LifelongConfig,
-    run_dialog,
-    run_lifelong,
-)
-from ozmimic.learning.retrain import RetrainConfig, RetrainResult, learn_model
+from ozmimic.learning.lifelong import BetaSchedule, Iteration, LifelongConfig, run_lifelong
+from ozmimic.learning.retrain import RetrainConfig, RetrainResult
 from ozmimic.policy import ImitationPolicy, get_teacher
 from ozmimic.sim.demonstrations import DemonstrationConfig, demonstrate, sample_teacher_dialogs
 from ozmimic.sim.environment import SimulatedEnvironment
+from ozmimic.sim.protocols import PAPER, Protocol
 from ozmimic.sim.recognizer import Recognizer
-from ozmimic.sim.users import UserSchedule, make_user
+from ozmimic.sim.users import UserSchedule
 
 TEACHER_NAMES = ("polite", "strict", "guessing")
 VARIANTS = ("static", "dynamic")
+# Choices (settings, thresholds, what to try) are made looking at these seeds only;
+# pass counts are reported on REPORT_SEEDS, which no choice was made on.
+TUNING_SEEDS = tuple(range(20))
+REPORT_SEEDS = tuple(range(1000, 1020))
 
 # The model parameters Fig. 4 follows: (label, CPD variable, index into the CPD).
 # Indices are (summary act a, parent state, state); see domains/museum.toml.
@@ -66,7 +66,13 @@ FIG4_PARAMETERS: tuple[tuple[str, str, tuple[str, str, str]], ...] = (
 
 @dataclass
 class ExperimentConfig:
-    """Section 5's settings (the defaults are the paper's)."""
+    """Section 5's world (the defaults are the paper's where it gives them) and the rows.
+
+    `protocols[0]` is the run's protocol, run for every teacher in `teachers`; the others
+    are ablation rows, run for `ablation_teachers` (None: `teachers`). `static_model` is
+    the static variant's θ: ``"hand_crafted"`` (the paper's) or ``"theta0"`` (the
+    demonstrations'). `em_max_iter` overrides the protocols' EM iterations (None: theirs).
+    """
 
     teachers: tuple[str, ...] = TEACHER_NAMES
     variants: tuple[str, ...] = VARIANTS
@@ -81,53 +87,91 @@ class ExperimentConfig:
     demo_dialogs_per_user: int = 7
     demo_sampled_per_round: int = 40
     demo_rounds: int = 3
-    oracle_dialogs: int = 80
-    candidates: tuple[str, ...] = ("linear_svm", "random_forest")
-    # Folds of the cross-validation that chooses among `candidates` at each lifelong
-    # retraining. Two suffice: D_T, the sampled dialogs and the queries (~80% of the
-    # rows) train every fold, so each fold's fit costs nearly a full fit, and the choice
-    # is between two very different models (the forest won 148 of 150 with three folds).
-    selection_folds: int = 2
-    sampled_dialogs: int = 80  # per retraining, from θ_i, for the classifier only
-    # The recogniser of those sampled dialogs misses speech and hears speech in silence
-    # ~5x as often as the users' (None: the users' rates), so the classifier sees the
-    # beliefs of uncertain hearing, where the teacher's repair rule lives, often enough.
-    sampled_missed_speech: float | None = 0.25
-    sampled_false_alarm: float | None = 0.15
-    keep_teacher_dataset: bool = True  # D_T joins the classifier's training data
-    # The teacher also answers next to its decision boundaries around each window turn
-    # (learning.queries); the queries train the classifier only.
-    teacher_queries: bool = True
+    demo_target_score: float = 0.95
     table_folds: int = 10
     recognizer_mode: str = "nbest"
     max_turns: int = 30
-    em_max_iter: int = 30
-    # EM's prior: Dirichlet pseudo-counts, `em_prior_strength` per CPD row, centred on the
-    # domain file's hand-crafted θ ("hand_crafted") or on θ_0 ("base").
-    em_prior: str = "anchored"
-    em_prior_strength: float = 10.0
-    em_anchor: str = "hand_crafted"
+    static_model: str = "hand_crafted"
+    protocols: tuple[Protocol, ...] = (PAPER,)
+    ablation_teachers: tuple[str, ...] | None = ("polite",)
+    em_max_iter: int | None = None
     seed: int = 0
     n_jobs: int = 2
+
+    def __post_init__(self) -> None:
+        if not self.protocols:
+            raise ValueError("need at least one protocol")
+        names = [p.name for p in self.protocols]
+        if len(set(names)) != len(names):
+            raise ValueError(f"protocols named twice: {names}")
+        if self.static_model not in ("hand_crafted", "theta0"):
+            raise ValueError("static_model must be 'hand_crafted' or 'theta0'")
+
+    @property
+    def protocol(self) -> Protocol:
+        """The run's own protocol (the first row)."""
+        return self.protocols[0]
+
+    def teachers_of(self, protocol: Protocol) -> tuple[str, ...]:
+        if protocol.name == self.protocols[0].name or self.ablation_teachers is None:
+            return self.teachers
+        return tuple(t for t in self.ablation_teachers if t in TEACHER_NAMES)
 
     def schedule(self) -> UserSchedule:
         return UserSchedule.with_changes(self.changes, self.user_types)
 
-    def retrain_config(self, learn: bool) -> RetrainConfig:
-        return RetrainConfig(
-            learn_model=learn,
-            em_max_iter=self.em_max_iter,
-            em_prior=self.em_prior,
-            em_prior_strength=self.em_prior_strength,
-            em_anchor=(
-                DialogModel.from_domain(load_domain("museum"))
-                if self.em_anchor == "hand_crafted"
-                else None
-            ),
-            cv=self.selection_folds,
-            random_state=self.seed,
-            candidates=self.candidates,
-        )
+
+class CountingTeacher:
+    """A scripted teacher that counts how often a retraining asks it (calls, or rows of a
+    batch): the labels a human wizard would have had to give."""
+
+    def __init__(self, teacher: Labeler) -> None:
+        self.teacher = teacher
+        self.calls = 0
+
+    def decide(self, posterior: Posterior, previous_act: str | None) -> str:
+        self.calls += 1
+        return self.teacher.decide(posterior, previous_act)
+
+    def decide_features(
+        self,
+        X: NDArray[np.float64],
+        feature_names: Sequence[str],
+        previous_acts: Sequence[str | None],
+    ) -> list[str]:
+        self.calls += len(previous_acts)
+        batch = self.teacher.decide_features  # type: ignore[attr-defined]
+        return list(batch(X, feature_names, previous_acts))
+
+    def take(self) -> int:
+        """The count since the last `take`."""
+        calls, self.calls = self.calls, 0
+        return calls
+
+
+def retrain_config(
+    protocol: Protocol,
+    config: ExperimentConfig,
+    learn: bool,
+    teacher: Labeler | None = None,
+    augment: Callable[[DialogModel], Sequence[LabeledDialog]] | None = None,
+) -> RetrainConfig:
+    """What one retraining of `protocol` runs: its `LearningConfig` itself, plus the
+    simulation additions it names (the `teacher` answers relabels and queries)."""
+    learning = protocol.learning
+    simulation = SimulationOptions(
+        relabel=teacher if protocol.relabel else None,
+        augment=augment,
+        teacher_queries=protocol.boundary_queries,
+    )
+    overrides: dict[str, Any] = {"learn_model": learn, "random_state": config.seed}
+    if learning.em_prior == "anchored" and protocol.em_anchor == "hand_crafted":
+        overrides["em_anchor"] = DialogModel.from_domain(load_domain("museum"))
+    if protocol.boundary_queries:
+        overrides["query_teacher"] = teacher
+    if config.em_max_iter is not None:
+        overrides["em_max_iter"] = config.em_max_iter
+    return RetrainConfig.from_learning(learning, simulation, **overrides)
 
 
 def _cpd_value(model: DialogModel, variable: str, index: tuple[str, str, str]) -> float:
@@ -146,20 +190,16 @@ def model_parameters(model: DialogModel) -> dict[str, float]:
     return {label: _cpd_value(model, var, idx) for label, var, idx in FIG4_PARAMETERS}
 
 
-# --- phase 1: demonstrations and ground truth (one per teacher) ---------------------------
-def prepare_teacher(teacher_name: str, config: ExperimentConfig) -> dict[str, Any]:
-    """Demonstrations (π*, θ_0), the oracle models θ_k and the labeled ground truth."""
+# --- phase 1: demonstrations and ground truth (one per teacher and learning set-up) -------
+def prepare_teacher(
+    teacher_name: str, protocol: Protocol, config: ExperimentConfig
+) -> dict[str, Any]:
+    """Steps 1–8 with `protocol`'s learner (π*, θ_0) and the recorded ground truth."""
     started, cpu_started = time.perf_counter(), time.process_time()
     domain = load_domain("museum")
     teacher = get_teacher(teacher_name, domain)
     rng = np.random.default_rng([config.seed, TEACHER_NAMES.index(teacher_name), 1])
     hand = DialogModel.from_domain(domain)
-    demo_retrain = config.retrain_config(learn=True)
-    # The demonstrations stop once the classifier's cross-validated score is good; that
-    # estimate keeps the policy's own folds (two folds score lower: more rounds, a
-    # larger D_T, and dearer fits in every retraining after).
-    demo_retrain.cv = RetrainConfig().cv
-    demo_retrain.relabel = teacher
     demos = demonstrate(
         teacher,
         hand,
@@ -169,12 +209,16 @@ def prepare_teacher(teacher_name: str, config: ExperimentConfig) -> dict[str, An
             dialogs_per_user=config.demo_dialogs_per_user,
             sampled_per_round=config.demo_sampled_per_round,
             max_rounds=config.demo_rounds,
+            target_score=config.demo_target_score,
             max_turns=config.max_turns,
-            retrain=demo_retrain,
+            # The lifelong additions (D_T, sampled dialogs, queries) are not the
+            # demonstrations': rows that differ only in them share π* and θ_0.
+            retrain=retrain_config(
+                replace(protocol, boundary_queries=False), config, learn=True, teacher=teacher
+            ),
         ),
         recognizer_mode=config.recognizer_mode,
     )
-    theta0 = demos.model
     assert demos.result.dataset is not None
     teacher_table = cross_validated_metrics(
         demos.result.policy,
@@ -184,52 +228,36 @@ def prepare_teacher(teacher_name: str, config: ExperimentConfig) -> dict[str, An
         random_state=config.seed,
         groups=demos.result.dataset.dialog_index,
     )
-    # Oracle dynamics per user type: EM on many teacher dialogs with that type alone.
-    tracker0 = BeliefTracker(theta0)
-    recognizer = Recognizer(rng, mode=config.recognizer_mode)
-    ground_truth: dict[str, list[LabeledDialog]] = {}
-    oracle: dict[str, dict[str, Any]] = {}
-    for kind in dict.fromkeys(config.user_types):
-        user = make_user(kind, rng)
-        env = SimulatedEnvironment(lambda _n, u=user: u, recognizer)  # type: ignore[misc]
-        runs = [
-            run_dialog(env, i + 1, tracker0, teacher, None, 1.0, rng, max_turns=config.max_turns)
-            for i in range(config.oracle_dialogs)
-        ]
-        theta_k, _ = learn_model([r.dialog for r in runs], hand, demo_retrain)
-        oracle[kind] = theta_k.to_dict()
-        tracker_k = BeliefTracker(theta_k)
-        subset = []
-        for dialog in (d for d in demos.recorded if d.user_type == kind):
-            posts = tracker_k.filter(list(dialog.acts), list(dialog.evidence))
-            labels: list[str | None] = [teacher.decide(p, p.act) for p in posts[:-1]]
-            subset.append(
-                LabeledDialog(list(dialog.acts), list(dialog.evidence), labels, user_type=kind)
-            )
-        ground_truth[kind] = subset
+    recorded = {id(d) for d in demos.recorded}
+    ground_truth = {
+        kind: [d for d in demos.recorded if d.user_type == kind]
+        for kind in dict.fromkeys(config.user_types)
+    }
     return {
         "teacher": teacher_name,
-        "theta0": theta0.to_dict(),
+        "seed": config.seed,
+        "demonstration_key": protocol.demonstration_key(),
+        "theta0": demos.model.to_dict(),
         "pi_star": demos.result.policy.to_dict(),
         "demo_metrics": {k: v for k, v in demos.result.metrics.items() if k != "cv"},
         "demo_rounds": demos.rounds,
         "teacher_table": teacher_table,
-        "oracle": oracle,
-        "oracle_parameters": {
-            k: model_parameters(DialogModel.from_dict(v, domain)) for k, v in oracle.items()
-        },
         "ground_truth": ground_truth,
-        "teacher_dataset": demos.dataset,
+        # D_T without the recorded dialogs (Fig. 5's ground truth): what the
+        # ``teacher_dataset`` addition may train on.
+        "teacher_dataset": [d for d in demos.dataset if id(d) not in recorded],
+        "teacher_dataset_dialogs": len(demos.dataset),
         "seconds": time.perf_counter() - started,
         "cpu_seconds": time.process_time() - cpu_started,
     }
 
 
-# --- phase 2: one lifelong run (teacher × variant) ----------------------------------------
+# --- phase 2: one lifelong run (protocol × teacher × variant) -----------------------------
 def ground_truth_accuracy(
     policy: ImitationPolicy, model: DialogModel, ground_truth: dict[str, list[LabeledDialog]]
 ) -> dict[str, float]:
-    """Accuracy of the effective policy (θ_i, π̂_i) on each ground-truth subset."""
+    """Accuracy of the effective policy (θ_i, π̂_i) on each ground-truth subset: its
+    dialogs filtered with θ_i, scored against the labels recorded with them."""
     tracker = BeliefTracker(model)
     result = {}
     for kind, dialogs in ground_truth.items():
@@ -256,93 +284,105 @@ def _train_only_rows(
     return X, y, np.concatenate(origin)
 
 
-def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) -> dict[str, Any]:
-    """Algorithm 1 for one teacher and one variant; every number Fig. 4/5 and Table 3 need."""
+def run_variant(
+    prep: dict[str, Any], protocol: Protocol, variant: str, config: ExperimentConfig
+) -> dict[str, Any]:
+    """Algorithm 1 for one protocol, teacher and variant; every number Fig. 4/5 and
+    Table 3 need, and the teacher labels each retraining used."""
     from threadpoolctl import threadpool_limits
 
     started, cpu_started = time.perf_counter(), time.process_time()
     domain = load_domain("museum")
     teacher_name = prep["teacher"]
     teacher = get_teacher(teacher_name, domain)
+    asked = CountingTeacher(teacher)
     theta0 = DialogModel.from_dict(prep["theta0"], domain)
+    learn = variant == "dynamic"
+    if learn or config.static_model == "theta0":
+        initial_model = theta0
+    else:
+        initial_model = DialogModel.from_domain(domain)
     pi_star = ImitationPolicy.from_dict(prep["pi_star"])
-    ground_truth = prep["ground_truth"]
-    # The same users and recogniser noise for both variants of a teacher.
+    ground_truth: dict[str, list[LabeledDialog]] = prep["ground_truth"]
+    # The same users and recogniser noise for every protocol and variant of a teacher.
     rng = np.random.default_rng([config.seed, TEACHER_NAMES.index(teacher_name), 2])
     env = SimulatedEnvironment(
         config.schedule().users(rng), Recognizer(rng, config.recognizer_mode)
     )
-    retrain_config = config.retrain_config(learn=variant == "dynamic")
-    retrain_config.relabel = teacher
-    retrain_config.teacher_queries = config.teacher_queries
     teacher_dataset: list[LabeledDialog] = (
-        prep["teacher_dataset"] if config.keep_teacher_dataset else []
+        prep["teacher_dataset"] if protocol.teacher_dataset else []
     )
-    if not retrain_config.learn_model:
-        # θ stays θ_0: filter D_T and the ground truth once, not at every retraining.
-        tracker0 = BeliefTracker(theta0)
+    if not learn:
+        # θ stays fixed: filter D_T and the ground truth once, not at every retraining.
+        tracker0 = BeliefTracker(initial_model)
         teacher_dataset = with_posteriors(tracker0, teacher_dataset)
         ground_truth = {k: with_posteriors(tracker0, v) for k, v in ground_truth.items()}
-    if config.sampled_dialogs or teacher_dataset:
+    augment = None
+    if protocol.sampled_dialogs or teacher_dataset:
         sampling_rng = np.random.default_rng([config.seed, TEACHER_NAMES.index(teacher_name), 3])
         sampled_options = {
             k: v
             for k, v in (
-                ("missed_speech", config.sampled_missed_speech),
-                ("silence_false_alarm", config.sampled_false_alarm),
+                ("missed_speech", protocol.sampled_missed_speech),
+                ("silence_false_alarm", protocol.sampled_false_alarm),
             )
             if v is not None
         }
 
         def augment(model: DialogModel) -> list[LabeledDialog]:
-            # D_T (re-filtered with θ_i and relabelled by `relabel`) keeps every act the
-            # teacher demonstrated in the training set, as DAgger keeps the expert's
-            # dialogs; fresh dialogs sampled from θ_i cover the current users' states.
             sampled = sample_teacher_dialogs(
-                teacher,
+                asked,
                 model,
                 sampling_rng,
-                config.sampled_dialogs,
+                protocol.sampled_dialogs,
                 config.max_turns,
                 config.recognizer_mode,
                 sampled_options,
             )
             return [*teacher_dataset, *sampled]
 
-        retrain_config.augment = augment
     lifelong = LifelongConfig(
         n_dialogs=config.n_dialogs,
         dialogs_per_iteration=config.dialogs_per_iteration,
         horizon=config.horizon,
         beta=BetaSchedule(kind=config.beta_schedule, initial=config.beta_initial),
-        retrain=retrain_config,
+        retrain=retrain_config(protocol, config, learn, teacher=asked, augment=augment),
         max_turns=config.max_turns,
     )
     timeline: list[dict[str, Any]] = [
         {
             "dialog": 0,
-            "parameters": model_parameters(theta0),
-            "ground_truth_accuracy": ground_truth_accuracy(pi_star, theta0, ground_truth),
+            "parameters": model_parameters(initial_model),
+            "ground_truth_accuracy": ground_truth_accuracy(pi_star, initial_model, ground_truth),
         }
     ]
     tables: dict[int, Any] = {}
 
     def on_iteration(it: Iteration) -> None:
         result = it.result
+        metrics = result.metrics
         timeline.append(
             {
                 "dialog": it.dialogs_done,
                 "beta": it.beta,
                 "teacher_fraction": it.teacher_fraction,
+                "dataset_dialogs": it.dataset_dialogs,
                 "user_types": sorted({t for t in it.user_types if t}),
                 "parameters": model_parameters(result.model),
                 "ground_truth_accuracy": ground_truth_accuracy(
                     result.policy, result.model, ground_truth
                 ),
                 "estimator": result.policy.estimator_,
-                "n_teacher_queries": result.metrics["n_teacher_queries"],
-                "cv_accuracy": result.metrics.get("accuracy"),
-                "timings": result.metrics["timings"],
+                # The classifier's training rows with a teacher label: the window's turns
+                # (one label each, given when the turn was visited, or again by `relabel`)
+                # and the rest (D_T, sampled dialogs, queries); and how often this
+                # retraining asked the teacher (relabels, sampled dialogs, queries).
+                "window_rows": metrics["n_examples"],
+                "extra_rows": metrics["n_extra_examples"],
+                "n_teacher_queries": metrics["n_teacher_queries"],
+                "teacher_calls": asked.take(),
+                "cv_accuracy": metrics.get("accuracy"),
+                "timings": metrics["timings"],
             }
         )
         if it.dialogs_done in config.table_dialogs and result.dataset is not None:
@@ -359,12 +399,14 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
             )
 
     with threadpool_limits(1):
-        run_lifelong(env, teacher, theta0, pi_star, lifelong, rng, on_iteration=on_iteration)
+        run_lifelong(env, teacher, initial_model, pi_star, lifelong, rng, on_iteration=on_iteration)
     if 1 in config.table_dialogs:
         tables[1] = prep["teacher_table"]
     return {
+        "protocol": protocol.name,
         "teacher": teacher_name,
         "variant": variant,
+        "seed": config.seed,
         "timeline": timeline,
         "tables": {str(k): v for k, v in sorted(tables.items())},
         "seconds": time.perf_counter() - started,
@@ -375,20 +417,37 @@ def run_variant(prep: dict[str, Any], variant: str, config: ExperimentConfig) ->
 # --- the whole experiment ------------------------------------------------------------------
 @dataclass
 class ExperimentResult:
-    """Everything the report plots or tables, plus the settings."""
+    """Everything the report plots or tables, plus the settings.
+
+    `preparations` is keyed ``"<teacher>/<protocol>"`` by the first protocol that used
+    each set of demonstrations (rows with the same learning set-up share them);
+    `cpu_seconds` is the CPU time of every job.
+    """
 
     config: ExperimentConfig
     preparations: dict[str, dict[str, Any]]
     runs: list[dict[str, Any]]
     seconds: float = 0.0
+    cpu_seconds: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
 
     def settings(self) -> dict[str, Any]:
         return asdict(self.config)
 
+    def run(self, teacher: str, variant: str, protocol: str | None = None) -> dict[str, Any] | None:
+        """One run (None if it was not run); `protocol` None: the run's own protocol."""
+        name = protocol or self.config.protocol.name
+        return next(
+            (
+                r
+                for r in self.runs
+                if r["protocol"] == name and r["teacher"] == teacher and r["variant"] == variant
+            ),
+            None,
+        )
+
 
 ProgressCallback = Callable[[str], None]
-
 
 Job = tuple[Callable[..., dict[str, Any]], tuple[Any, ...]]
 
@@ -429,47 +488,121 @@ def _run_jobs(
             yield result
 
 
-def run_experiment(
-    config: ExperimentConfig | None = None, progress: ProgressCallback | None = None
-) -> ExperimentResult:
-    """Phase 1 (per teacher), each teacher's phase 2 (per variant) as soon as its phase 1
-    is done, on `n_jobs` processes.
+@dataclass
+class _Plan:
+    """The jobs of one configuration: demonstrations shared by rows with one set-up."""
 
-    `progress` is called with a short description after each finished job.
-    """
-    config = config or ExperimentConfig()
+    config: ExperimentConfig
+    demos: list[tuple[str, Protocol]]  # (teacher, first protocol with that set-up)
+    runs: dict[tuple[str, tuple[object, ...]], list[tuple[Protocol, str]]]
+
+    @classmethod
+    def of(cls, config: ExperimentConfig) -> _Plan:
+        demos: list[tuple[str, Protocol]] = []
+        runs: dict[tuple[str, tuple[object, ...]], list[tuple[Protocol, str]]] = {}
+        # The dynamic variant runs EM at every retraining and takes longest: start it
+        # first, so that the shorter runs fill the cores at the end.
+        variants = sorted(config.variants, key=lambda v: v != "dynamic")
+        for protocol in config.protocols:
+            for teacher in config.teachers_of(protocol):
+                key = (teacher, protocol.demonstration_key())
+                if key not in runs:
+                    runs[key] = []
+                    demos.append((teacher, protocol))
+                runs[key] += [(protocol, v) for v in variants]
+        return cls(config, demos, runs)
+
+    def first_jobs(self) -> list[Job]:
+        return [(prepare_teacher, (t, p, self.config)) for t, p in self.demos]
+
+    def follow_up(self, prep: dict[str, Any]) -> list[Job]:
+        key = (prep["teacher"], prep["demonstration_key"])
+        return [(run_variant, (prep, p, v, self.config)) for p, v in self.runs[key]]
+
+    def n_jobs(self) -> int:
+        return len(self.demos) + sum(len(r) for r in self.runs.values())
+
+
+def run_experiments(
+    configs: Sequence[ExperimentConfig],
+    progress: ProgressCallback | None = None,
+    n_jobs: int | None = None,
+) -> list[ExperimentResult]:
+    """Several configurations (e.g. one per seed) on one pool of `n_jobs` processes
+    (None: the first configuration's); results in the order of `configs`."""
+    if not configs:
+        return []
     started = time.perf_counter()
-    preparations: dict[str, dict[str, Any]] = {}
-    runs: list[dict[str, Any]] = []
-    # The dynamic variant runs EM at every retraining and takes longest: start it first,
-    # so that the shorter runs fill the cores at the end.
-    variants = sorted(config.variants, key=lambda v: v != "dynamic")
+    plans = [_Plan.of(c) for c in configs]
+    by_seed = {c.seed: i for i, c in enumerate(configs)}
+    if len(by_seed) != len(configs):
+        raise ValueError("run_experiments needs one seed per configuration")
+    preparations: list[dict[str, dict[str, Any]]] = [{} for _ in configs]
+    runs: list[list[dict[str, Any]]] = [[] for _ in configs]
+    cpu = [0.0 for _ in configs]
 
     def follow_up(result: dict[str, Any]) -> list[Job]:
         if "variant" in result:
             return []
-        return [(run_variant, (result, v, config)) for v in variants]
+        return plans[by_seed[result["seed"]]].follow_up(result)
 
-    first: list[Job] = [(prepare_teacher, (t, config)) for t in config.teachers]
-    for result in _run_jobs(first, follow_up, config.n_jobs):
+    first = [job for plan in plans for job in plan.first_jobs()]
+    workers = configs[0].n_jobs if n_jobs is None else n_jobs
+    for result in _run_jobs(first, follow_up, workers):
+        index = by_seed[result["seed"]]
+        cpu[index] += result["cpu_seconds"]
+        suffix = f" (seed {result['seed']})" if len(configs) > 1 else ""
         if "variant" in result:
-            runs.append(result)
-            description = f"lifelong: {result['teacher']} {result['variant']}"
+            runs[index].append(result)
+            description = f"lifelong: {result['protocol']} {result['teacher']} {result['variant']}"
         else:
-            preparations[result["teacher"]] = result
-            description = f"demonstrations: {result['teacher']}"
+            plan = plans[index]
+            owner = next(
+                p
+                for t, p in plan.demos
+                if t == result["teacher"] and p.demonstration_key() == result["demonstration_key"]
+            )
+            preparations[index][f"{result['teacher']}/{owner.name}"] = result
+            description = f"demonstrations: {result['teacher']} ({owner.name})"
         if progress:
-            progress(description)
-    order = {
-        (t, v): i
-        for i, (t, v) in enumerate((t, v) for t in config.teachers for v in config.variants)
-    }
-    runs.sort(key=lambda r: order[(r["teacher"], r["variant"])])
-    return ExperimentResult(
-        config=config, preparations=preparations, runs=runs, seconds=time.perf_counter() - started
-    )
+            progress(description + suffix)
+    wall = time.perf_counter() - started
+    out = []
+    for config, preps, found, seconds in zip(configs, preparations, runs, cpu, strict=True):
+        order = {
+            (p.name, t, v): i
+            for i, (p, t, v) in enumerate(
+                (p, t, v)
+                for p in config.protocols
+                for t in config.teachers_of(p)
+                for v in config.variants
+            )
+        }
+        found.sort(key=lambda r: order[(r["protocol"], r["teacher"], r["variant"])])
+        out.append(
+            ExperimentResult(
+                config=config, preparations=preps, runs=found, seconds=wall, cpu_seconds=seconds
+            )
+        )
+    return out
+
+
+def run_experiment(
+    config: ExperimentConfig | None = None, progress: ProgressCallback | None = None
+) -> ExperimentResult:
+    """Phase 1 (per teacher and learning set-up), each one's phase 2 (per protocol and
+    variant) as soon as its phase 1 is done, on `n_jobs` processes.
+
+    `progress` is called with a short description after each finished job.
+    """
+    return run_experiments([config or ExperimentConfig()], progress)[0]
 
 
 def n_jobs_total(config: ExperimentConfig) -> int:
     """How many progress steps `run_experiment` reports."""
-    return len(config.teachers) * (1 + len(config.variants))
+    return _Plan.of(config).n_jobs()
+
+
+def with_protocols(config: ExperimentConfig, protocols: Sequence[Protocol]) -> ExperimentConfig:
+    """`config` with these rows (the first is the run's own protocol)."""
+    return replace(config, protocols=tuple(protocols))

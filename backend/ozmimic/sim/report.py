@@ -1,16 +1,20 @@
-"""The experiment's outputs: table3.csv, report.md, fig4.png, fig5.png/csv, results.json."""
+"""The experiment's outputs: table3.csv, fig5.csv, ablations.csv, report.md, fig4.png,
+fig5.png, results.json. Every CSV row names its protocol (`sim.protocols`)."""
 
 from __future__ import annotations
 
 import csv
 import json
 import math
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ozmimic.sim.disclosure import deviations, deviations_markdown
 from ozmimic.sim.experiment import FIG4_PARAMETERS, ExperimentResult
+from ozmimic.sim.protocols import human_could_label
 
 # Table 3 of the paper ("polite" teacher, lifelong model learning): (precision, recall)
 # at dialogs 1 (teacher dataset), 100, 300, 500; None where the act did not occur.
@@ -47,21 +51,25 @@ CHECK_FLOOR = 0.9
 
 
 def table3_check(
-    result: ExperimentResult, teacher: str = "polite", variant: str = "dynamic"
+    result: ExperimentResult,
+    teacher: str = "polite",
+    variant: str = "dynamic",
+    protocol: str | None = None,
 ) -> list[dict[str, Any]]:
     """Whether Table 3 meets the check at each of `CHECK_DIALOGS`, and by how much.
 
     One entry per checkpoint: ``met`` (None when the run has no table there), the means
     over the acts that occur beside the paper's, and every act below the floor.
+    `protocol` None: the run's own.
     """
-    run = next(
-        (r for r in result.runs if r["teacher"] == teacher and r["variant"] == variant), None
-    )
+    name = protocol or result.config.protocol.name
+    run = result.run(teacher, variant, name)
     reference = paper_means()
     out: list[dict[str, Any]] = []
     for dialog in CHECK_DIALOGS:
         table = None if run is None else run["tables"].get(str(dialog))
         entry: dict[str, Any] = {
+            "protocol": name,
             "teacher": teacher,
             "variant": variant,
             "dialog": dialog,
@@ -92,8 +100,21 @@ def table3_check(
     return out
 
 
+TABLE3_COLUMNS = [
+    "protocol",
+    "teacher",
+    "variant",
+    "dialog",
+    "act",
+    "precision",
+    "recall",
+    "support",
+]
+FIG5_COLUMNS = ["protocol", "teacher", "variant", "dialog", "subset", "accuracy"]
+
+
 def table3_rows(result: ExperimentResult) -> list[dict[str, Any]]:
-    """Rows teacher, variant, dialog, act, precision, recall, support."""
+    """Rows protocol, teacher, variant, dialog, act, precision, recall, support."""
     rows = []
     for run in result.runs:
         for dialog, table in run["tables"].items():
@@ -102,6 +123,7 @@ def table3_rows(result: ExperimentResult) -> list[dict[str, Any]]:
             for act, cell in table["per_act"].items():
                 rows.append(
                     {
+                        "protocol": run["protocol"],
                         "teacher": run["teacher"],
                         "variant": run["variant"],
                         "dialog": int(dialog),
@@ -115,13 +137,14 @@ def table3_rows(result: ExperimentResult) -> list[dict[str, Any]]:
 
 
 def fig5_rows(result: ExperimentResult) -> list[dict[str, Any]]:
-    """Rows teacher, variant, dialog, subset, accuracy."""
+    """Rows protocol, teacher, variant, dialog, subset, accuracy."""
     rows = []
     for run in result.runs:
         for point in run["timeline"]:
             for subset, acc in point["ground_truth_accuracy"].items():
                 rows.append(
                     {
+                        "protocol": run["protocol"],
                         "teacher": run["teacher"],
                         "variant": run["variant"],
                         "dialog": point["dialog"],
@@ -139,9 +162,14 @@ def _write_csv(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> No
         writer.writerows(rows)
 
 
-def passive_finding(result: ExperimentResult, teacher: str = "polite") -> dict[str, Any] | None:
+def passive_finding(
+    result: ExperimentResult, teacher: str = "polite", protocol: str | None = None
+) -> dict[str, Any] | None:
     """Fig. 5's finding: passive-subset accuracy, dynamic vs static, after the last switch."""
-    runs = {r["variant"]: r for r in result.runs if r["teacher"] == teacher}
+    name = protocol or result.config.protocol.name
+    runs = {
+        r["variant"]: r for r in result.runs if r["teacher"] == teacher and r["protocol"] == name
+    }
     if not {"static", "dynamic"} <= set(runs) or "passive" not in result.config.user_types:
         return None
     schedule = result.config.schedule()
@@ -159,6 +187,7 @@ def passive_finding(result: ExperimentResult, teacher: str = "polite") -> dict[s
     after = {v: values(v, start) for v in ("static", "dynamic")}
     settled = {v: values(v, full) for v in ("static", "dynamic")}
     return {
+        "protocol": name,
         "teacher": teacher,
         "passive_from_dialog": start,
         "mean_after_switch": {v: float(np.mean(x)) if x else None for v, x in after.items()},
@@ -182,8 +211,9 @@ def plot_fig4(result: ExperimentResult, path: Path) -> None:
     for ax in axes_flat[len(labels) :]:
         ax.axis("off")
     changes = result.config.changes
+    own = [r for r in result.runs if r["protocol"] == result.config.protocol.name]
     for ax, label in zip(axes_flat, labels, strict=False):
-        for run in result.runs:
+        for run in own:
             if run["variant"] != "dynamic":
                 continue
             xs = [p["dialog"] for p in run["timeline"]]
@@ -198,7 +228,11 @@ def plot_fig4(result: ExperimentResult, path: Path) -> None:
     axes[0][0].set_ylabel("probability")
     axes[0][0].legend(fontsize=8)
     types = " → ".join(result.config.user_types)
-    fig.suptitle(f"Fig. 4: learned parameters, H={result.config.horizon} ({types})", fontsize=10)
+    fig.suptitle(
+        f"Fig. 4: learned parameters, H={result.config.horizon} ({types}), "
+        f"protocol {result.config.protocol.name}",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -211,8 +245,9 @@ def plot_fig5(result: ExperimentResult, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    teachers = list(dict.fromkeys(r["teacher"] for r in result.runs))
-    variants = list(dict.fromkeys(r["variant"] for r in result.runs))
+    own = [r for r in result.runs if r["protocol"] == result.config.protocol.name]
+    teachers = list(dict.fromkeys(r["teacher"] for r in own))
+    variants = list(dict.fromkeys(r["variant"] for r in own))
     fig, axes = plt.subplots(
         len(teachers),
         len(variants),
@@ -220,7 +255,7 @@ def plot_fig5(result: ExperimentResult, path: Path) -> None:
         squeeze=False,
         sharey=True,
     )
-    for run in result.runs:
+    for run in own:
         ax = axes[teachers.index(run["teacher"])][variants.index(run["variant"])]
         xs = [p["dialog"] for p in run["timeline"]]
         for subset in run["timeline"][0]["ground_truth_accuracy"]:
@@ -234,7 +269,11 @@ def plot_fig5(result: ExperimentResult, path: Path) -> None:
     for row in axes:
         row[0].set_ylabel("accuracy")
     axes[0][0].legend(fontsize=8, loc="lower left")
-    fig.suptitle("Fig. 5: effective policies on the ground-truth subsets", fontsize=10)
+    fig.suptitle(
+        "Fig. 5: effective policies on the recorded ground-truth subsets, protocol "
+        f"{result.config.protocol.name}",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -246,11 +285,11 @@ def _fmt(value: float | None) -> str:
     )
 
 
-def markdown_table3(result: ExperimentResult, teacher: str, variant: str) -> str:
+def markdown_table3(
+    result: ExperimentResult, teacher: str, variant: str, protocol: str | None = None
+) -> str:
     """Table 3 for one teacher/variant, with the paper's numbers beside ours for polite."""
-    run = next(
-        (r for r in result.runs if r["teacher"] == teacher and r["variant"] == variant), None
-    )
+    run = result.run(teacher, variant, protocol)
     if run is None:
         return ""
     dialogs = sorted(int(d) for d in run["tables"])
@@ -296,26 +335,141 @@ def markdown_table3(result: ExperimentResult, teacher: str, variant: str) -> str
     return "\n".join(lines)
 
 
+def _table_means(table: dict[str, Any] | None) -> tuple[float, float] | None:
+    if not table:
+        return None
+    cells = table["per_act"].values()
+    return (
+        float(np.mean([c["precision"] for c in cells])),
+        float(np.mean([c["recall"] for c in cells])),
+    )
+
+
+def label_budget(run: dict[str, Any] | None, horizon: int) -> dict[str, float] | None:
+    """Mean per retraining once D holds H dialogs: the classifier's rows with a teacher
+    label (window turns, other rows, of which queries) and the teacher calls the
+    retraining made (relabels, sampled dialogs' acts, queries)."""
+    if run is None:
+        return None
+    full = [p for p in run["timeline"][1:] if p.get("dataset_dialogs", 0) >= horizon]
+    if not full:
+        return None
+
+    def mean(key: str) -> float:
+        return float(np.mean([p[key] for p in full]))
+
+    window, extra, queries = mean("window_rows"), mean("extra_rows"), mean("n_teacher_queries")
+    return {
+        "window_rows": window,
+        "other_rows": extra + queries,
+        "query_rows": queries,
+        "teacher_calls": mean("teacher_calls"),
+        "rows_per_window_turn": (window + extra + queries) / window if window else float("nan"),
+    }
+
+
+def ablation_rows(
+    result: ExperimentResult, teacher: str = "polite", variant: str = "dynamic"
+) -> list[dict[str, Any]]:
+    """One row per protocol: Table 3 means per checkpoint and the check, Fig. 5's passive
+    subset (static and dynamic, once D holds only passive dialogs), the teacher labels per
+    retraining, whether a human wizard could have given them, and the CPU time."""
+    rows = []
+    dialogs = sorted(result.config.table_dialogs)
+    for protocol in result.config.protocols:
+        run = result.run(teacher, variant, protocol.name)
+        row: dict[str, Any] = {"protocol": protocol.name, "teacher": teacher, "variant": variant}
+        for d in dialogs:
+            means = _table_means(None if run is None else run["tables"].get(str(d)))
+            row[f"mean_precision@{d}"] = None if means is None else round(means[0], 4)
+            row[f"mean_recall@{d}"] = None if means is None else round(means[1], 4)
+        for c in table3_check(result, teacher, variant, protocol.name):
+            row[f"check@{c['dialog']}"] = c["met"]
+        finding = passive_finding(result, teacher, protocol.name)
+        settled = None if finding is None else finding["mean_after_horizon"]
+        row["passive_static"] = None if settled is None else settled["static"]
+        row["passive_dynamic"] = None if settled is None else settled["dynamic"]
+        budget = label_budget(run, result.config.horizon) or {}
+        for key in ("window_rows", "other_rows", "query_rows", "teacher_calls"):
+            row[key] = None if key not in budget else round(budget[key], 1)
+        row["rows_per_window_turn"] = (
+            None
+            if "rows_per_window_turn" not in budget
+            else round(budget["rows_per_window_turn"], 2)
+        )
+        row["human_wizard_could_label"] = human_could_label(protocol)
+        row["cpu_seconds"] = round(
+            sum(
+                r["cpu_seconds"]
+                for r in result.runs
+                if r["protocol"] == protocol.name and r["teacher"] == teacher
+            ),
+            1,
+        )
+        rows.append(row)
+    return rows
+
+
+def ablation_markdown(rows: list[dict[str, Any]], table_dialogs: tuple[int, ...]) -> list[str]:
+    """The ablation table: one line per protocol."""
+    if not rows:
+        return []
+    dialogs = sorted(table_dialogs)
+    first = rows[0]
+    header = ["protocol", *(f"mean P/R @{d}" for d in dialogs)]
+    header += ["check 100/300/500", "passive subset static → dynamic"]
+    header += ["rows per retraining (window + other)", "teacher calls per retraining"]
+    header += ["human wizard could label", "CPU s"]
+    lines = [
+        f"## Ablations — {first['teacher']}, {first['variant']}",
+        "",
+        "Table 3 means over the acts that occur; the check at dialogs 100/300/500 (✓ met, "
+        "✗ not, · not measured); Fig. 5's passive-subset accuracy once D holds only "
+        "passive dialogs; per retraining once D holds H dialogs, the classifier's rows "
+        "with a teacher label (the window's turns + D_T, sampled dialogs and queries) and "
+        "how often the retraining itself asked the teacher; whether a human wizard could "
+        "have given those labels; CPU seconds of the row's lifelong runs.",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+    ]
+    for row in rows:
+        cells = [f"`{row['protocol']}`"]
+        for d in dialogs:
+            p, r = row[f"mean_precision@{d}"], row[f"mean_recall@{d}"]
+            cells.append("-" if p is None else f"{p:.3f}/{r:.3f}")
+        marks = {True: "✓", False: "✗", None: "·"}
+        cells.append("".join(marks[row.get(f"check@{d}")] for d in CHECK_DIALOGS))
+        cells.append(f"{_fmt(row['passive_static'])} → {_fmt(row['passive_dynamic'])}")
+        if row["window_rows"] is None:
+            cells += ["-", "-"]
+        else:
+            cells.append(f"{row['window_rows']:.0f} + {row['other_rows']:.0f}")
+            cells.append(f"{row['teacher_calls']:.0f}")
+        cells += [row["human_wizard_could_label"], f"{row['cpu_seconds']:.0f}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    return lines
+
+
 def write_report(result: ExperimentResult, out: Path) -> dict[str, Path]:
     """Write every output file into `out`; returns their paths."""
     out.mkdir(parents=True, exist_ok=True)
     paths = {
         "table3": out / "table3.csv",
         "fig5_csv": out / "fig5.csv",
+        "ablations": out / "ablations.csv",
         "fig4": out / "fig4.png",
         "fig5": out / "fig5.png",
         "results": out / "results.json",
         "report": out / "report.md",
     }
     t3 = table3_rows(result)
-    _write_csv(
-        paths["table3"],
-        t3,
-        ["teacher", "variant", "dialog", "act", "precision", "recall", "support"],
-    )
-    _write_csv(
-        paths["fig5_csv"], fig5_rows(result), ["teacher", "variant", "dialog", "subset", "accuracy"]
-    )
+    _write_csv(paths["table3"], t3, TABLE3_COLUMNS)
+    f5 = fig5_rows(result)
+    _write_csv(paths["fig5_csv"], f5, FIG5_COLUMNS)
+    ablations = ablation_rows(result)
+    _write_csv(paths["ablations"], ablations, list(ablations[0]) if ablations else ["protocol"])
     plot_fig4(result, paths["fig4"])
     plot_fig5(result, paths["fig5"])
     finding = passive_finding(result)
@@ -323,12 +477,16 @@ def write_report(result: ExperimentResult, out: Path) -> dict[str, Path]:
     results = {
         "settings": result.settings(),
         "seed": result.config.seed,
+        "protocol": result.config.protocol.name,
         "seconds": result.seconds,
+        "cpu_seconds": result.cpu_seconds,
+        "deviations": [asdict(d) for d in deviations(result.config)],
         "paper_table3": {k: list(v) for k, v in PAPER_TABLE3.items()},
         "table3": t3,
-        "fig5": fig5_rows(result),
+        "fig5": f5,
         "fig4": [
             {
+                "protocol": r["protocol"],
                 "teacher": r["teacher"],
                 "variant": r["variant"],
                 "dialog": p["dialog"],
@@ -339,18 +497,19 @@ def write_report(result: ExperimentResult, out: Path) -> dict[str, Path]:
         ],
         "passive_finding": finding,
         "table3_check": check,
+        "ablations": ablations,
         "runs": result.runs,
         "demonstrations": {
-            t: {
+            name: {
                 k: v
                 for k, v in p.items()
-                if k not in ("ground_truth", "theta0", "oracle", "pi_star", "teacher_dataset")
+                if k not in ("ground_truth", "theta0", "pi_star", "teacher_dataset")
             }
-            for t, p in result.preparations.items()
+            for name, p in result.preparations.items()
         },
     }
     paths["results"].write_text(json.dumps(results, indent=1, default=_json_default))
-    paths["report"].write_text(_report_markdown(result, finding, check))
+    paths["report"].write_text(_report_markdown(result, finding, check, ablations))
     return paths
 
 
@@ -359,7 +518,9 @@ def _json_default(value: Any) -> Any:
         return value.item()
     if isinstance(value, np.ndarray):
         return value.tolist()
-    raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
+    if isinstance(value, tuple):
+        return list(value)
+    return repr(value)
 
 
 def check_markdown(check: list[dict[str, Any]]) -> list[str]:
@@ -368,7 +529,8 @@ def check_markdown(check: list[dict[str, Any]]) -> list[str]:
         return []
     first = check[0]
     lines = [
-        f"## Table 3 check — {first['teacher']}, {first['variant']}",
+        f"## Table 3 check — {first['teacher']}, {first['variant']}, protocol "
+        f"`{first.get('protocol', '?')}`",
         "",
         f"At each dialog: every act that occurs has precision and recall ≥ {CHECK_FLOOR}, "
         "and the mean over the acts is at least the paper's mean for that column.",
@@ -398,15 +560,21 @@ def _report_markdown(
     result: ExperimentResult,
     finding: dict[str, Any] | None,
     check: list[dict[str, Any]] | None = None,
+    ablations: list[dict[str, Any]] | None = None,
 ) -> str:
     c = result.config
+    own = c.protocol.name
     parts = [
         "# Experiment: lifelong imitation learning (paper, section 5)",
         "",
-        f"Settings: {c.n_dialogs} dialogs, E={c.dialogs_per_iteration}, H={c.horizon}, "
-        f"β₁={c.beta_initial} ({c.beta_schedule}), users {' → '.join(c.user_types)} "
-        f"(switches after dialogs {', '.join(map(str, c.changes))}), seed {c.seed}, "
-        f"recogniser {c.recognizer_mode}; wall time {result.seconds:.0f} s.",
+        *deviations_markdown(c),
+        "## Settings",
+        "",
+        f"Protocol `{own}`; {c.n_dialogs} dialogs, E={c.dialogs_per_iteration}, "
+        f"H={c.horizon}, β₁={c.beta_initial} ({c.beta_schedule}), users "
+        f"{' → '.join(c.user_types)} (switches after dialogs {', '.join(map(str, c.changes))}), "
+        f"seed {c.seed}, recogniser {c.recognizer_mode}; wall time {result.seconds:.0f} s, "
+        f"job CPU {result.cpu_seconds:.0f} s.",
         "",
         "Precision and recall per dialog act of the effective policy, by "
         f"{c.table_folds}-fold cross-validation over the dataset at that point (dialog 1: "
@@ -417,17 +585,19 @@ def _report_markdown(
         "",
     ]
     parts += check_markdown(check or [])
+    if ablations and len(ablations) > 1:
+        parts += ablation_markdown(ablations, c.table_dialogs)
     for teacher in c.teachers:
         for variant in ("dynamic", "static"):
             if variant not in c.variants:
                 continue
             parts += [
-                f"## Table 3 — {teacher}, {variant}",
+                f"## Table 3 — {teacher}, {variant} (`{own}`)",
                 "",
                 markdown_table3(result, teacher, variant),
                 "",
             ]
-    parts += ["## Fig. 5 — the passive subset after the switch to passive users", ""]
+    parts += [f"## Fig. 5 — the passive subset after the switch to passive users (`{own}`)", ""]
     if finding:
         start = finding["passive_from_dialog"]
         parts += [
@@ -449,10 +619,10 @@ def _report_markdown(
     else:
         parts += ["(needs both variants and a passive phase)", ""]
     parts += [
-        "Ground truth: each subset is the teacher's demonstration dialogs with one user "
-        "type, labelled by the teacher on the beliefs of that type's own dynamics (θ_k, "
-        "EM on teacher dialogs with that type); an effective policy (θ_i, π̂_i) filters "
-        "them with θ_i and is scored against those labels.",
+        "Ground truth: each subset is the teacher's demonstration dialogs recorded with one "
+        "user type, with the labels the teacher gave while recording them; an effective "
+        "policy (θ_i, π̂_i) filters them with θ_i and is scored against those labels. No "
+        "lifelong training set holds one of them.",
         "",
         "![Fig. 4](fig4.png)",
         "",
