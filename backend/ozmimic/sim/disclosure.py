@@ -133,7 +133,8 @@ def world_deviations(config: ExperimentConfig) -> list[Deviation]:
             "the teacher dataset's recorded dialogs, split by user type (7 each)",
             f"the {c.demo_dialogs_per_user * len(set(c.user_types))} recorded demonstration "
             f"dialogs ({c.demo_dialogs_per_user} per user type) with their recorded labels, "
-            "filtered with each θ_i; no lifelong training set holds one",
+            "filtered with each θ_i; no lifelong training set holds one. The labels were "
+            "given on beliefs under the hand-crafted θ, which the static variant keeps",
             UNSTATED,
         ),
     ]
@@ -192,16 +193,16 @@ def protocol_deviations(protocol: Protocol) -> list[Deviation]:
         labels = "each recorded label paired with its belief rebuilt under θ_{i+1}"
     else:
         labels = ""
-    if labels:
-        out.append(
-            Deviation(
-                "data",
-                "labels",
-                "D_i = {(b, π*(b))}: each visited belief with the teacher's act",
-                labels,
-                DIFFERS,
-            )
+    out.append(
+        Deviation(
+            "data",
+            "labels",
+            "D_i = {(b, π*(b))}: each visited belief with the teacher's act; whether b is "
+            "recomputed when θ changes is not said",
+            labels or "each label stays paired with the belief it was given on",
+            DIFFERS if labels else UNSTATED,
         )
+    )
     data = [a for a in ADDITIONS if a.name in ("teacher_dataset", "sampled_dialogs")]
     for addition in data:
         on = (

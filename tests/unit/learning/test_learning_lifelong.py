@@ -9,6 +9,7 @@ from ozmimic.belief import BeliefTracker, DialogModel
 from ozmimic.domain import load_domain
 from ozmimic.learning.lifelong import (
     BetaSchedule,
+    DialogRun,
     Iteration,
     LifelongConfig,
     mixture_act,
@@ -18,6 +19,7 @@ from ozmimic.learning.lifelong import (
 from ozmimic.learning.retrain import RetrainConfig
 from ozmimic.policy import ImitationPolicy, get_teacher
 from ozmimic.sim.environment import SimulatedEnvironment
+from ozmimic.sim.experiment import model_parameters
 from ozmimic.sim.recognizer import Recognizer
 from ozmimic.sim.users import make_user
 
@@ -27,16 +29,24 @@ def hand_model() -> DialogModel:
     return DialogModel.from_domain(load_domain("museum"))
 
 
-def environment(seed: int) -> tuple[SimulatedEnvironment, np.random.Generator]:
+def environment(
+    seed: int, kind: str = "mixture"
+) -> tuple[SimulatedEnvironment, np.random.Generator]:
     rng = np.random.default_rng(seed)
-    user = make_user("mixture", rng)
+    user = make_user(kind, rng)
     return SimulatedEnvironment(lambda _n: user, Recognizer(rng)), rng
 
 
 def lifelong(
-    model: DialogModel, beta: BetaSchedule, learn: bool, n: int = 50, seed: int = 0
-) -> tuple[list[Iteration], list[tuple[int, int]]]:
-    env, rng = environment(seed)
+    model: DialogModel,
+    beta: BetaSchedule,
+    learn: bool,
+    n: int = 50,
+    seed: int = 0,
+    initial_policy: ImitationPolicy | None = None,
+    kind: str = "mixture",
+) -> tuple[list[Iteration], list[DialogRun]]:
+    env, rng = environment(seed, kind)
     teacher = get_teacher("polite")
     config = LifelongConfig(
         n_dialogs=n,
@@ -45,17 +55,16 @@ def lifelong(
         beta=beta,
         retrain=RetrainConfig(learn_model=learn, em_max_iter=5, relabel=teacher),
     )
-    lengths: list[tuple[int, int]] = []
+    runs: list[DialogRun] = []
     history = run_lifelong(
-        env,
-        teacher,
-        model,
-        None,
-        config,
-        rng,
-        on_dialog=lambda n, run: lengths.append((n, run.teacher_turns - len(run.dialog))),
+        env, teacher, model, initial_policy, config, rng, on_dialog=lambda _n, run: runs.append(run)
     )
-    return history, lengths
+    return history, runs
+
+
+def always(act: str, n_features: int) -> ImitationPolicy:
+    """A policy that answers `act` whatever the belief (a single-act dataset)."""
+    return ImitationPolicy(estimator="linear_svm").fit(np.zeros((2, n_features)), [act, act])
 
 
 def test_retrains_every_E_and_keeps_at_most_H(hand_model: DialogModel) -> None:
@@ -66,10 +75,33 @@ def test_retrains_every_E_and_keeps_at_most_H(hand_model: DialogModel) -> None:
 
 
 def test_beta_one_executes_only_teacher_acts(hand_model: DialogModel) -> None:
-    history, lengths = lifelong(hand_model, BetaSchedule("constant", 1.0), learn=False, n=30)
+    # π̂_1 disagrees with the teacher on nearly every turn: with β = 1 it never acts.
+    wrong = always("refuse_answer", BeliefTracker(hand_model).n_features)
+    history, runs = lifelong(
+        hand_model, BetaSchedule("constant", 1.0), learn=False, n=30, initial_policy=wrong
+    )
     for it in history:
         assert it.teacher_fraction == 1.0
-    assert all(diff == 0 for _, diff in lengths)
+    labels = [label for run in runs for label in run.dialog.labels]
+    assert labels.count("refuse_answer") < 0.05 * len(labels)  # the policy would differ
+    for run in runs:
+        dialog = run.dialog
+        executed = dialog.acts[:-1] if len(dialog) == 30 else dialog.acts
+        assert executed == dialog.labels[: len(executed)]
+        assert run.teacher_turns == len(dialog)
+
+
+def test_beta_zero_executes_the_policys_acts(hand_model: DialogModel) -> None:
+    # The counterpart: with β = 0 the same policy acts (and the teacher only labels).
+    wrong = always("refuse_answer", BeliefTracker(hand_model).n_features)
+    history, runs = lifelong(
+        hand_model, BetaSchedule("constant", 0.0), learn=False, n=10, initial_policy=wrong
+    )
+    assert history[0].teacher_fraction == 0.0
+    for run in runs:
+        dialog = run.dialog
+        assert dialog.acts[0] == "refuse_answer" and run.teacher_turns == 0
+        assert dialog.labels[0] == "present"
 
 
 def test_beta_one_dialogs_follow_the_labels(hand_model: DialogModel) -> None:
@@ -91,14 +123,48 @@ def test_after_the_horizon_fills_the_learned_policy_acts(hand_model: DialogModel
     assert history[-1].teacher_fraction == 0.0
 
 
-def test_static_keeps_theta_and_dynamic_learns_it(hand_model: DialogModel) -> None:
-    static, _ = lifelong(hand_model, BetaSchedule("until_full"), learn=False, n=20)
-    dynamic, _ = lifelong(hand_model, BetaSchedule("until_full"), learn=True, n=20)
-    assert all(it.result.model == hand_model for it in static)
-    assert dynamic[-1].result.model != hand_model
-    assert set(dynamic[-1].result.model.learnable) == {"g_more", "g_quest", "u_more", "u_quest"}
+def test_a_dialog_keeps_the_belief_each_label_was_given_on(hand_model: DialogModel) -> None:
+    _, runs = lifelong(hand_model, BetaSchedule("constant", 1.0), learn=False, n=10)
+    for run in runs:
+        dialog = run.dialog
+        assert dialog.shown is not None and dialog.posteriors is not None
+        for t, phi in enumerate(dialog.shown):
+            assert phi is not None
+            assert np.array_equal(phi, dialog.posteriors[t].features)
+            assert (
+                get_teacher("polite").decide(dialog.posteriors[t], dialog.posteriors[t].act)
+                == (dialog.labels[t])
+            )
+
+
+def parameter(model: DialogModel, label: str) -> float:
+    return model_parameters(model)[label]
+
+
+INTEREST = "P(g_more'=true | present, g_more=true)"
+QUESTIONS = "P(g_quest'=true | present, g_quest=false)"
+OFF_TOPIC = "P(u_quest=offTopic | offer_questions, g_quest=true)"
+
+
+def test_static_keeps_theta(hand_model: DialogModel) -> None:
+    static, _ = lifelong(hand_model, BetaSchedule("until_full"), learn=False, n=20, kind="passive")
+    assert all(it.result.model is hand_model for it in static)
+
+
+def test_dynamic_learns_the_users_behaviour(hand_model: DialogModel) -> None:
+    # Passive visitors lose interest fast and ask nothing: EM on their dialogs lowers the
+    # interest and question rates well below the hand-crafted values; chatters raise the
+    # off-topic share of questions.
+    passive, _ = lifelong(hand_model, BetaSchedule("until_full"), learn=True, n=20, kind="passive")
+    learned = passive[-1].result.model
+    assert parameter(learned, INTEREST) < parameter(hand_model, INTEREST) - 0.2
+    assert parameter(learned, QUESTIONS) < parameter(hand_model, QUESTIONS) / 2
+    chatter, _ = lifelong(hand_model, BetaSchedule("until_full"), learn=True, n=20, kind="chatter")
+    assert parameter(chatter[-1].result.model, OFF_TOPIC) > parameter(hand_model, OFF_TOPIC) + 0.15
+    # Only the learnable CPDs move; the clamped history and observation models do not.
+    assert set(learned.learnable) == {"g_more", "g_quest", "u_more", "u_quest"}
     for name in hand_model.clamped:
-        assert np.array_equal(dynamic[-1].result.model.cpds[name], hand_model.cpds[name])
+        assert np.array_equal(learned.cpds[name], hand_model.cpds[name])
 
 
 def test_mixture_act_follows_beta() -> None:

@@ -79,19 +79,27 @@ def test_lengths_must_agree() -> None:
         LabeledDialog(acts=["present"], evidence=[], labels=["present"])
 
 
-def test_cross_validated_metrics_grouped_by_dialog(
-    recorded: tuple[DialogModel, list[LabeledDialog]],
-) -> None:
+def test_cross_validated_metrics_grouped_by_dialog() -> None:
+    """No turn is scored by a model that saw a turn of its dialog.
+
+    Each synthetic dialog has one label, drawn at random, and turns that are near copies
+    of each other and of nothing else: a model that trained on a turn's neighbours knows
+    its label, one that did not can only guess. Ungrouped folds leak (accuracy ~1);
+    grouped folds do not (accuracy ~0.5).
+    """
     from ozmimic.learning.evaluation import cross_validated_metrics
 
-    model, dialogs = recorded
-    result = retrain(dialogs, model, RetrainConfig(learn_model=False))
-    assert result.dataset is not None
-    data = result.dataset
-    table = cross_validated_metrics(
-        result.policy, data.X, data.y, folds=5, random_state=0, groups=data.dialog_index
-    )
-    assert table is not None
-    assert set(table["per_act"]) == set(np.unique(data.y))
-    assert sum(c["support"] for c in table["per_act"].values()) == len(data)
-    assert 0.5 < table["accuracy"] <= 1.0
+    rng = np.random.default_rng(0)
+    n_dialogs, turns = 40, 6
+    labels = rng.permutation(["offer_more", "end"] * (n_dialogs // 2))
+    centres = rng.normal(size=(n_dialogs, 8))
+    X = np.repeat(centres, turns, axis=0) + rng.normal(scale=1e-3, size=(n_dialogs * turns, 8))
+    y = np.repeat(labels, turns)
+    groups = np.repeat(np.arange(n_dialogs), turns)
+    policy = ImitationPolicy(estimator="decision_tree").fit(X, y)
+    leaky = cross_validated_metrics(policy, X, y, folds=5, random_state=0)
+    grouped = cross_validated_metrics(policy, X, y, folds=5, random_state=0, groups=groups)
+    assert leaky is not None and grouped is not None
+    assert leaky["accuracy"] > 0.95
+    assert grouped["accuracy"] < 0.75
+    assert sum(c["support"] for c in grouped["per_act"].values()) == y.size
