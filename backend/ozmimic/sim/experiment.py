@@ -27,10 +27,16 @@ from numpy.typing import NDArray
 from ozmimic.belief import BeliefTracker, DialogModel, Posterior
 from ozmimic.domain import load_domain
 from ozmimic.learning.config import SimulationOptions
-from ozmimic.learning.dataset import LabeledDialog, Labeler, build_dataset, with_posteriors
+from ozmimic.learning.dataset import (
+    LabeledDialog,
+    Labeler,
+    TeacherDataset,
+    build_dataset,
+    with_posteriors,
+)
 from ozmimic.learning.evaluation import cross_validated_metrics
 from ozmimic.learning.lifelong import BetaSchedule, Iteration, LifelongConfig, run_lifelong
-from ozmimic.learning.retrain import RetrainConfig, RetrainResult
+from ozmimic.learning.retrain import RetrainConfig, RetrainResult, classification_metrics
 from ozmimic.policy import ImitationPolicy, get_teacher
 from ozmimic.sim.demonstrations import DemonstrationConfig, demonstrate, sample_teacher_dialogs
 from ozmimic.sim.environment import SimulatedEnvironment
@@ -228,6 +234,7 @@ def prepare_teacher(
         random_state=config.seed,
         groups=demos.result.dataset.dialog_index,
     )
+    teacher_fit = training_fit(demos.result.policy, demos.result.dataset)
     recorded = {id(d) for d in demos.recorded}
     ground_truth = {
         kind: [d for d in demos.recorded if d.user_type == kind]
@@ -242,6 +249,7 @@ def prepare_teacher(
         "demo_metrics": {k: v for k, v in demos.result.metrics.items() if k != "cv"},
         "demo_rounds": demos.rounds,
         "teacher_table": teacher_table,
+        "teacher_fit": teacher_fit,
         "ground_truth": ground_truth,
         # D_T without the recorded dialogs (Fig. 5's ground truth): what the
         # ``teacher_dataset`` addition may train on.
@@ -266,6 +274,19 @@ def ground_truth_accuracy(
             float(np.mean(policy.predict(data.X) == data.y)) if len(data) else float("nan")
         )
     return result
+
+
+def training_fit(policy: ImitationPolicy, dataset: TeacherDataset) -> dict[str, Any]:
+    """The policy scored on the window turns it was trained on: how well its learner can
+    *fit* the teacher at all (a learner that cannot fit a rule on its own training data
+    will not generalise it either)."""
+    predicted = policy.predict(dataset.X)
+    acts = sorted({str(a) for a in dataset.y})
+    metrics = classification_metrics(dataset.y, predicted, acts)
+    return {
+        "accuracy": metrics["accuracy"],
+        "recall": {a: c["recall"] for a, c in metrics["per_act"].items()},
+    }
 
 
 def _train_only_rows(
@@ -357,6 +378,7 @@ def run_variant(
         }
     ]
     tables: dict[int, Any] = {}
+    fits: dict[int, Any] = {}
 
     def on_iteration(it: Iteration) -> None:
         result = it.result
@@ -397,11 +419,13 @@ def run_variant(
                 groups=result.dataset.dialog_index,
                 extra_origin=extra_origin,
             )
+            fits[it.dialogs_done] = training_fit(result.policy, result.dataset)
 
     with threadpool_limits(1):
         run_lifelong(env, teacher, initial_model, pi_star, lifelong, rng, on_iteration=on_iteration)
     if 1 in config.table_dialogs:
         tables[1] = prep["teacher_table"]
+        fits[1] = prep["teacher_fit"]
     return {
         "protocol": protocol.name,
         "teacher": teacher_name,
@@ -409,6 +433,7 @@ def run_variant(
         "seed": config.seed,
         "timeline": timeline,
         "tables": {str(k): v for k, v in sorted(tables.items())},
+        "training_fit": {str(k): v for k, v in sorted(fits.items())},
         "seconds": time.perf_counter() - started,
         "cpu_seconds": time.process_time() - cpu_started,
     }

@@ -385,6 +385,10 @@ def ablation_rows(
             row[f"mean_recall@{d}"] = None if means is None else round(means[1], 4)
         for c in table3_check(result, teacher, variant, protocol.name):
             row[f"check@{c['dialog']}"] = c["met"]
+        fits = {} if run is None else run.get("training_fit", {})
+        for d in dialogs:
+            fit = fits.get(str(d))
+            row[f"training_accuracy@{d}"] = None if fit is None else round(fit["accuracy"], 4)
         finding = passive_finding(result, teacher, protocol.name)
         settled = None if finding is None else finding["mean_after_horizon"]
         row["passive_static"] = None if settled is None else settled["static"]
@@ -523,6 +527,26 @@ def _json_default(value: Any) -> Any:
     return repr(value)
 
 
+def fit_markdown(result: ExperimentResult, teacher: str = "polite") -> list[str]:
+    """The dynamic run's classifier scored on its own training turns, per checkpoint."""
+    run = result.run(teacher, "dynamic")
+    fits = {} if run is None else run.get("training_fit", {})
+    if not fits:
+        return []
+    lines = [
+        f"Training fit ({teacher}, dynamic): the classifier scored on the very window turns "
+        "it was trained on — what its learner can represent of the teacher at all.",
+        "",
+        "| dialog | training accuracy | acts with training recall < 0.9 |",
+        "|---|---|---|",
+    ]
+    for dialog, fit in sorted(fits.items(), key=lambda kv: int(kv[0])):
+        low = ", ".join(f"{a} {r:.2f}" for a, r in sorted(fit["recall"].items()) if r < 0.9)
+        lines.append(f"| {dialog} | {fit['accuracy']:.3f} | {low or 'none'} |")
+    lines.append("")
+    return lines
+
+
 def check_markdown(check: list[dict[str, Any]]) -> list[str]:
     """The Table 3 check as Markdown lines: one row per checkpoint, met or not."""
     if not check:
@@ -585,6 +609,7 @@ def _report_markdown(
         "",
     ]
     parts += check_markdown(check or [])
+    parts += fit_markdown(result)
     if ablations and len(ablations) > 1:
         parts += ablation_markdown(ablations, c.table_dialogs)
     for teacher in c.teachers:
