@@ -66,11 +66,13 @@ def run_dialog(
     rng: np.random.Generator,
     end_act: str = "end",
     max_turns: int = 30,
+    keep_shown: bool = False,
 ) -> DialogRun:
     """One dialog under π_i; the teacher labels every visited belief b_{t-1}.
 
     At `max_turns` the end act is executed (the label stays the teacher's choice). The
-    dialog keeps the posteriors it tracked and, as `shown`, the φ each label was given on.
+    dialog keeps the posteriors it tracked and, with `keep_shown`, the φ each label was
+    given on (`LabeledDialog.shown`, for a retraining that pairs each label with it).
     """
     user_type = env.reset(dialog_number)
     state = tracker.initial_state()
@@ -97,15 +99,14 @@ def run_dialog(
         previous = act
         if act == end_act:
             break
-    # `shown`: the φ each label was given on (Algorithm 1's pairs (b, π*(b)) as visited),
-    # kept for a retraining that pairs labels with the belief their teacher saw.
+    # `shown`: the φ each label was given on (Algorithm 1's pairs (b, π*(b)) as visited).
     dialog = LabeledDialog(
         acts=acts,
         evidence=evidence,
         labels=labels,
         user_type=user_type,
         posteriors=posteriors,
-        shown=[p.features for p in posteriors[:-1]],
+        shown=[p.features for p in posteriors[:-1]] if keep_shown else None,
     )
     return DialogRun(dialog=dialog, teacher_turns=teacher_turns, user_type=user_type)
 
@@ -199,7 +200,16 @@ def run_lifelong(
         for _ in range(batch):
             done += 1
             run = run_dialog(
-                env, done, tracker, teacher, policy, beta, rng, config.end_act, config.max_turns
+                env,
+                done,
+                tracker,
+                teacher,
+                policy,
+                beta,
+                rng,
+                config.end_act,
+                config.max_turns,
+                keep_shown=True,
             )
             dataset.append(run.dialog)
             teacher_turns += run.teacher_turns

@@ -70,7 +70,9 @@ def record_demonstrations(
         env = SimulatedEnvironment(lambda _n, u=user: u, recognizer)  # type: ignore[misc]
         for _ in range(dialogs_per_user):
             number += 1
-            run = run_dialog(env, number, tracker, teacher, None, 1.0, rng, max_turns=max_turns)
+            run = run_dialog(
+                env, number, tracker, teacher, None, 1.0, rng, max_turns=max_turns, keep_shown=True
+            )
             dialogs.append(run.dialog)
     return dialogs
 
@@ -99,7 +101,9 @@ def sample_teacher_dialogs(
     env = ModelEnvironment(model, rng, recognizer)
     tracker = BeliefTracker(model)
     return [
-        run_dialog(env, i + 1, tracker, teacher, None, 1.0, rng, max_turns=max_turns).dialog
+        run_dialog(
+            env, i + 1, tracker, teacher, None, 1.0, rng, max_turns=max_turns, keep_shown=True
+        ).dialog
         for i in range(n)
     ]
 

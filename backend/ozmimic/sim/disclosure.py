@@ -250,6 +250,18 @@ def protocol_deviations(protocol: Protocol) -> list[Deviation]:
                     DIFFERS,
                 )
             )
+        else:
+            out.append(
+                Deviation(
+                    "prior",
+                    "EM",
+                    "maximum-likelihood EM on the last H dialogs",
+                    "EM whose M-step adds the current iterate as "
+                    f"{learning.em_prior_strength:g} pseudo-count per CPD row (fixed points are "
+                    "maximum-likelihood points; a row no dialog visits keeps its value)",
+                    UNSTATED,
+                )
+            )
         out.append(
             Deviation(
                 "prior",

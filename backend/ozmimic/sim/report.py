@@ -391,8 +391,9 @@ def ablation_rows(
             row[f"training_accuracy@{d}"] = None if fit is None else round(fit["accuracy"], 4)
         finding = passive_finding(result, teacher, protocol.name)
         settled = None if finding is None else finding["mean_after_horizon"]
-        row["passive_static"] = None if settled is None else settled["static"]
-        row["passive_dynamic"] = None if settled is None else settled["dynamic"]
+        for variant_name in ("static", "dynamic"):
+            value = None if settled is None else settled.get(variant_name)
+            row[f"passive_{variant_name}"] = None if value is None else round(value, 4)
         budget = label_budget(run, result.config.horizon) or {}
         for key in ("window_rows", "other_rows", "query_rows", "teacher_calls"):
             row[key] = None if key not in budget else round(budget[key], 1)

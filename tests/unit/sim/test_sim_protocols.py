@@ -235,7 +235,8 @@ def test_deviations_follow_the_settings() -> None:
     default = ExperimentConfig()
     found = {d.setting: d for d in deviations(default)}
     # The paper's protocol on the paper's lifetime: no learner, data or prior deviation.
-    assert not set(found) & {"classifier", "features", "EM", "teacher_dataset"}
+    assert not set(found) & {"classifier", "features", "teacher_dataset"}
+    assert found["EM"].kind == "not stated in the paper"
     assert "lifetime" not in found and found["labels"].kind == "not stated in the paper"
     relabelled = {d.setting: d for d in protocol_deviations(PROTOCOLS["relabel"])}
     assert relabelled["labels"].kind == "differs"
@@ -246,9 +247,10 @@ def test_deviations_follow_the_settings() -> None:
     service = {d.setting: d.ours for d in protocol_deviations(PROTOCOLS["service"])}
     assert service["classifier"].startswith("chosen among linear_svm, random_forest")
     assert "θ₀" in service["EM"] and "service gates" in service
+    paper = protocol_deviations(PAPER)
     for name in ADDITION_NAMES:  # each addition alone shows up as a deviation
-        alone = protocol_deviations(PROTOCOLS[name])
-        assert len(alone) > len(protocol_deviations(PAPER)), name
+        new = [d for d in protocol_deviations(PROTOCOLS[name]) if d not in paper]
+        assert any(d.kind == "differs" for d in new), name
 
 
 def test_the_readme_lists_the_paper_protocols_deviations() -> None:
