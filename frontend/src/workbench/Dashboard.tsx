@@ -1,7 +1,12 @@
 import { useEffect, useMemo, useState } from "preact/hooks";
 import type { AccuracyHistory, Agreement, ImportResult, InterventionHistory, ModelVersion, ParameterHistory, ReviewClient, VersionMetrics } from "./client";
+import { KAPPA_FORMULA, kappaSummary, kappaUndefinedBecause } from "./agreement";
 import { LineChartView } from "./LineChartView";
 import { versionColumns } from "./series";
+import { CompareCard } from "./CompareCard";
+import { Table3 } from "./Table3";
+import { VersionPicker } from "./VersionPicker";
+import { versionName } from "./versions";
 
 const LEARNED = ["g_more", "g_quest", "u_more", "u_quest"];
 
@@ -23,8 +28,9 @@ export function Dashboard({ client }: { client: ReviewClient }) {
       )}
       <div class="wb-grid">
         <MetricsCard client={client} trained={trained} onError={fail} />
-        <ParametersCard client={client} onError={fail} />
-        <AccuracyCard client={client} onError={fail} />
+        <CompareCard client={client} trained={trained} />
+        <ParametersCard client={client} versions={versions} onError={fail} />
+        <AccuracyCard client={client} versions={versions} onError={fail} />
         <InterventionsCard client={client} onError={fail} />
         <AgreementCard client={client} onError={fail} />
         <TransferCard client={client} onError={fail} />
@@ -34,6 +40,15 @@ export function Dashboard({ client }: { client: ReviewClient }) {
 }
 
 type CardProps = { client: ReviewClient; onError: (e: unknown) => void };
+
+/** Under a version chart: the versions it shows, by id, the active one marked. */
+function VersionsShown({ ids, versions }: { ids: number[]; versions: ModelVersion[] }) {
+  return (
+    <p class="muted wb-versions-shown">
+      versions (x axis, by id): {ids.length ? ids.map((id) => versionName(id, versions)).join(", ") : "none"}
+    </p>
+  );
+}
 
 function MetricsCard({ client, trained, onError }: CardProps & { trained: ModelVersion[] }) {
   const [version, setVersion] = useState<number | null>(null);
@@ -45,71 +60,23 @@ function MetricsCard({ client, trained, onError }: CardProps & { trained: ModelV
   useEffect(() => {
     if (version !== null) client.versionMetrics(version, tag || null).then(setMetrics, (e: unknown) => (setMetrics(null), onError(e)));
   }, [client, version, tag]);
-  const largest = Math.max(1, ...(metrics?.confusion_matrix.flat() ?? [1]));
   return (
     <article class="wb-card" data-card="metrics">
       <h2>Policy per dialog act (Table 3)</h2>
       <div class="wb-controls">
         <label>
           Version
-          <select value={version ?? ""} onChange={(e) => setVersion(Number((e.currentTarget as HTMLSelectElement).value))}>
-            {trained.map((v) => (
-              <option key={v.id} value={v.id}>
-                v{v.id} ({v.source}, {v.n_dialogs} dialogs)
-              </option>
-            ))}
-          </select>
+          <VersionPicker versions={trained} value={version === null ? "" : String(version)} testId="metrics-version" onChange={(v) => setVersion(Number(v))} />
         </label>
         <label>Tag <input value={tag} placeholder="all ended dialogs" onChange={(e) => setTag((e.currentTarget as HTMLInputElement).value)} /></label>
       </div>
       {trained.length === 0 && <p class="muted">No trained version yet: retrain first.</p>}
-      {metrics && (
-        <>
-          <p class="muted">
-            {metrics.n_turns} labeled turns of {metrics.n_dialogs} dialogs · accuracy {(metrics.accuracy ?? 0).toFixed(3)} · macro F1 {(metrics.macro_f1 ?? 0).toFixed(3)}
-          </p>
-          <table class="wb-table wb-per-act">
-            <thead>
-              <tr><th>act</th><th>precision</th><th>recall</th><th>support</th></tr>
-            </thead>
-            <tbody>
-              {metrics.labels.map((a) => (
-                <tr key={a}>
-                  <td><code>{a}</code></td>
-                  <td>{metrics.per_act[a]!.precision.toFixed(2)}</td>
-                  <td>{metrics.per_act[a]!.recall.toFixed(2)}</td>
-                  <td>{metrics.per_act[a]!.support}</td>
-                </tr>
-              ))}
-            </tbody>
-          </table>
-          <table class="wb-confusion" aria-label="confusion matrix (rows: teacher, columns: policy)">
-            <thead>
-              <tr>
-                <th>teacher ↓ policy →</th>
-                {metrics.labels.map((a) => <th key={a}>{a}</th>)}
-              </tr>
-            </thead>
-            <tbody>
-              {metrics.confusion_matrix.map((row, i) => (
-                <tr key={i}>
-                  <th>{metrics.labels[i]}</th>
-                  {row.map((n, j) => (
-                    <td key={j} style={{ background: `rgba(47, 126, 216, ${n / largest})`, color: n / largest > 0.5 ? "#fff" : undefined }}>
-                      {n}
-                    </td>
-                  ))}
-                </tr>
-              ))}
-            </tbody>
-          </table>
-        </>
-      )}
+      {metrics && <Table3 metrics={metrics} />}
     </article>
   );
 }
 
-function ParametersCard({ client, onError }: CardProps) {
+function ParametersCard({ client, versions, onError }: CardProps & { versions: ModelVersion[] }) {
   const [variable, setVariable] = useState("g_more");
   const [history, setHistory] = useState<ParameterHistory | null>(null);
   const [state, setState] = useState("true");
@@ -133,13 +100,16 @@ function ParametersCard({ client, onError }: CardProps) {
         </select>
       </div>
       {history && (
-        <LineChartView name="parameters" xLabel={`version (${history.versions.map((v) => `v${v}`).join(", ")})`} yRange={[0, 1]} series={shown.map((s) => s.name.replace(`P(${variable}=${state} | `, "").replace(/\)$/, ""))} data={versionColumns(history.versions.length, shown)} />
+        <>
+          <LineChartView name="parameters" xLabel="model version" versionTicks={history.versions} yRange={[0, 1]} series={shown.map((s) => s.name.replace(`P(${variable}=${state} | `, "").replace(/\)$/, ""))} data={versionColumns(history.versions, shown)} />
+          <VersionsShown ids={history.versions} versions={versions} />
+        </>
       )}
     </article>
   );
 }
 
-function AccuracyCard({ client, onError }: CardProps) {
+function AccuracyCard({ client, versions, onError }: CardProps & { versions: ModelVersion[] }) {
   const [subsets, setSubsets] = useState("");
   const [history, setHistory] = useState<AccuracyHistory | null>(null);
   useEffect(() => {
@@ -155,7 +125,10 @@ function AccuracyCard({ client, onError }: CardProps) {
       <h2>Accuracy on ground-truth subsets (Fig. 5)</h2>
       <label>Subsets (tags) <input value={subsets} size={40} onChange={(e) => setSubsets((e.currentTarget as HTMLInputElement).value)} /></label>
       {history ? (
-        <LineChartView name="accuracy" xLabel="trained version" yRange={[0, 1]} series={history.subsets.map((s) => `${s.subset} (${s.n_dialogs})`)} data={versionColumns(history.versions.length, history.subsets.map((s) => ({ values: s.accuracy })))} />
+        <>
+          <LineChartView name="accuracy" xLabel="trained model version" versionTicks={history.versions} yRange={[0, 1]} series={history.subsets.map((s) => `${s.subset} (${s.n_dialogs})`)} data={versionColumns(history.versions, history.subsets.map((s) => ({ values: s.accuracy })))} />
+          <VersionsShown ids={history.versions} versions={versions} />
+        </>
       ) : (
         <p class="muted">Tag dialogs gt:&lt;name&gt; to define ground-truth subsets.</p>
       )}
@@ -197,10 +170,16 @@ function AgreementCard({ client, onError }: CardProps) {
         <button type="submit">Compare</button>
       </form>
       {result && (
-        <p data-testid="kappa">
-          κ = {result.kappa === null || result.kappa === undefined ? "n/a" : result.kappa.toFixed(3)} on {result.n_turns} turns (observed agreement{" "}
-          {result.observed_agreement === null || result.observed_agreement === undefined ? "n/a" : result.observed_agreement.toFixed(3)})
-        </p>
+        <>
+          <p data-testid="kappa" title={KAPPA_FORMULA}>
+            {kappaSummary(result)}
+          </p>
+          {kappaUndefinedBecause(result) && (
+            <p class="muted" data-testid="kappa-why">
+              {kappaUndefinedBecause(result)}
+            </p>
+          )}
+        </>
       )}
     </article>
   );
