@@ -90,7 +90,7 @@ class Provenance(StrEnum):
 
     WIZARD = "wizard"  # the wizard's click on a teacher turn
     POLICY = "policy"  # the policy, in a dialog run autonomously
-    BETA_COIN = "beta_coin"  # the policy, because the dagger β coin gave it the turn
+    BETA_COIN = "coin"  # the policy, because the dagger β coin gave it the turn
 
 
 @dataclass(frozen=True, slots=True)
