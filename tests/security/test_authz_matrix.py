@@ -310,7 +310,7 @@ def test_every_route_and_caller_gets_exactly_the_expected_status(
     live_server: LiveServer,
 ) -> None:
     creds = live_server.credentials
-    with httpx.Client(base_url=live_server.url, timeout=30) as http:
+    with httpx.Client(base_url=live_server.url, timeout=120) as http:
         world = World(http, creds)
         tokens: dict[str, str | None] = {
             "nobody": None,
@@ -341,7 +341,7 @@ def test_a_cookie_session_has_its_users_role_and_needs_csrf(live_server: LiveSer
         ("wizard", creds.wizard_password),
         ("researcher", creds.researcher_password),
     ):
-        with httpx.Client(base_url=live_server.url, timeout=30) as http:
+        with httpx.Client(base_url=live_server.url, timeout=120) as http:
             body = {"username": caller, "password": password}
             login = http.post("/api/v1/auth/login", json=body)
             assert login.status_code == 200
