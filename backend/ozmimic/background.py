@@ -3,7 +3,9 @@
 - PostgreSQL only: the LISTEN/NOTIFY relay, so SSE clients of every replica get all events;
 - the active-model watcher (switch to a new version within a second, announce it);
 - SQLite only: WAL checkpoints, off the requests' commits;
-- unless disabled (`serve --no-scheduler`): the retrain scheduler.
+- unless disabled (`serve --no-scheduler`): the retrain scheduler;
+- the supervised deadline worker (proposals commit at their stored deadline), in every
+  serving process and in the worker.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import threading
 
 from ozmimic.db.checkpoint import WalCheckpointer
 from ozmimic.db.engine import is_sqlite
+from ozmimic.dialogs.deadlines import DeadlineWorker
 from ozmimic.events.bus import LiveEvent
 from ozmimic.events.relay import PostgresEventRelay
 from ozmimic.models_registry.watcher import ActiveModelWatcher
@@ -44,6 +47,7 @@ class BackgroundServices:
         self.watcher: ActiveModelWatcher | None = None
         self.scheduler: RetrainScheduler | None = None
         self.checkpointer: WalCheckpointer | None = None
+        self.deadlines: DeadlineWorker | None = None
         # Also serves API/CLI-requested retrains; its retrain process starts on first use.
         self.executor = build_executor(runtime)
         self._want_scheduler = scheduler
@@ -71,6 +75,7 @@ class BackgroundServices:
         if self._want_scheduler:
             self.scheduler = RetrainScheduler(settings, runtime.read_sessionmaker, self.executor)
             self.scheduler.start()
+        self.deadlines = DeadlineWorker(runtime).start()
         return self
 
     def _wake_waiters(self, event: LiveEvent) -> None:
@@ -79,6 +84,8 @@ class BackgroundServices:
             self.runtime.waiters.notify(event.dialog_id)
 
     def stop(self) -> None:
+        if self.deadlines is not None:
+            self.deadlines.stop()
         if self.scheduler is not None:
             self.scheduler.shutdown()
         self.executor.shutdown()
@@ -93,9 +100,9 @@ class BackgroundServices:
 
 
 def run_worker(runtime: Runtime, stop: threading.Event) -> None:
-    """The retrain scheduler alone (no HTTP) until ``stop`` is set."""
+    """The retrain scheduler and the deadline worker (no HTTP) until ``stop`` is set."""
     services = BackgroundServices(runtime, scheduler=True, relay=False).start()
-    log.info("ozmimic worker running (retrain scheduler only)")
+    log.info("ozmimic worker running (retrain scheduler, supervised deadlines)")
     try:
         stop.wait()
     finally:

@@ -11,6 +11,7 @@ from sqlalchemy.orm import Session
 
 from ozmimic.auth.limiter import LoginRateLimiter
 from ozmimic.auth.revocation import RevocationWatch
+from ozmimic.dialogs.deadlines import DeadlineAlarm
 from ozmimic.domain import Domain
 from ozmimic.events.bus import EventBus
 from ozmimic.events.waiters import DialogWaiters
@@ -33,6 +34,8 @@ class Runtime:
     login_limiter: LoginRateLimiter
     # Asked before a bearer token is answered from the cache (auth.revocation).
     revocations: RevocationWatch = field(default_factory=RevocationWatch)
+    # Rung when a supervised proposal's deadline is stored (dialogs.deadlines).
+    deadline_alarm: DeadlineAlarm = field(default_factory=DeadlineAlarm)
 
 
 async def get_runtime(request: Request) -> Runtime:

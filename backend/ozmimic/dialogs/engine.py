@@ -15,9 +15,11 @@ it returns (live events and long-poll wake-ups), in their order:
   advance or end, and the next turn;
 - `apply_decision`: the wizard's act executed on a teacher turn, or a label on a policy turn.
 
-Every executed act carries its `Provenance` (who decided), and `who_acts` answers with a
-`TurnPlan`, so a mode in which the server proposes the policy's act with a deadline adds
-an `Actor` and a `Provenance` or two rather than a new path through the service.
+Every executed act carries its `Provenance` (who decided, stored with the mode in force),
+and `who_acts` answers with a `TurnPlan`. In supervised mode the plan is a proposal: the
+turn stores a deadline (`propose`), the wizard may decide or `hold` first, and the
+deadline worker stores `commit_at_deadline` if nobody did; `take_current_turn` acts on
+the waiting turn after a mode switch.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from __future__ import annotations
 import random
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
-from datetime import datetime
+from datetime import datetime, timedelta
 from enum import StrEnum
 from functools import cache
 from typing import Any, ClassVar, Protocol
@@ -38,6 +40,8 @@ from ozmimic.errors import Conflict, InvalidInput
 
 __all__ = [
     "DEFAULT_BETA",
+    "DEFAULT_COUNTDOWN_SECONDS",
+    "LABELLING",
     "ActDecided",
     "Actor",
     "Announcement",
@@ -51,8 +55,11 @@ __all__ = [
     "Labelled",
     "ObservationStep",
     "Observed",
+    "ProposalShown",
     "Provenance",
+    "Scheduled",
     "SuggestionShown",
+    "TurnChange",
     "TurnModel",
     "TurnOpening",
     "TurnPlan",
@@ -62,18 +69,25 @@ __all__ = [
     "apply_observation",
     "check_act",
     "check_open",
+    "commit_at_deadline",
     "current_turn",
     "end_dialog",
+    "hold",
     "marginals_json",
     "mode_change",
     "next_act",
     "open_dialog",
     "open_turn",
+    "pending_of",
+    "propose",
+    "take_current_turn",
+    "waiting_for",
     "who_acts",
 ]
 
 DEFAULT_BETA = {"wizard": 1.0, "dagger": 0.5, "autonomous": 0.0}
 NO_POLICY = "no trained policy is active yet"
+DEFAULT_COUNTDOWN_SECONDS = 3.0  # settings.supervised_countdown_seconds' default
 
 
 # ---- who acts, and who decided ------------------------------------------------------------
@@ -82,15 +96,21 @@ class Actor(StrEnum):
 
     WIZARD = "wizard"  # the turn waits for the wizard's act
     POLICY = "policy"  # the policy's act is executed at once
+    PROPOSAL = "proposal"  # supervised: the policy's act is proposed, with a deadline
 
 
 class Provenance(StrEnum):
-    """Who decided the act a turn executed (not stored yet: ``source`` and ``decided_by``
-    are, and say the same for these three)."""
+    """Who decided the act a turn executed (``turns.provenance``). Only a person's click
+    (``WIZARD``, ``ACCEPT``) is a teacher label; the others leave the turn unlabelled."""
 
     WIZARD = "wizard"  # the wizard's click on a teacher turn
+    ACCEPT = "accept"  # the wizard explicitly accepted the shown suggestion
+    DEADLINE = "deadline"  # supervised: the proposal nobody overrode, at its deadline
     POLICY = "policy"  # the policy, in a dialog run autonomously
-    BETA_COIN = "beta_coin"  # the policy, because the dagger β coin gave it the turn
+    BETA_COIN = "coin"  # the policy, because the dagger β coin gave it the turn
+
+
+LABELLING = frozenset({Provenance.WIZARD, Provenance.ACCEPT})
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,6 +173,9 @@ class TurnState:
     decided_by: str | None
     label: str | None
     suggestion: dict[str, Any] | None = None  # set on opening; the loop's read leaves it out
+    # supervised: the proposal's deadline (None: none, or a "confirm" act) and the hold.
+    proposal_deadline: datetime | None = None
+    held: bool = False
 
 
 @cache
@@ -179,9 +202,10 @@ class Decision:
     decided_at: datetime
     decision_latency_ms: float
     confidence: float | None = None
+    mode: str | None = None  # the dialog's mode when decided
 
     def columns(self) -> dict[str, Any]:
-        """The turn's columns that record it."""
+        """The turn's columns that record it (a decided turn has no pending proposal)."""
         values: dict[str, Any] = {
             "act": self.act,
             "summary_act": self.summary_act,
@@ -190,6 +214,10 @@ class Decision:
             "decided_by": self.decided_by,
             "decided_at": self.decided_at,
             "decision_latency_ms": self.decision_latency_ms,
+            "provenance": self.provenance.value,
+            "mode": self.mode,
+            "proposal_deadline": None,
+            "held": False,
         }
         if self.confidence is not None:
             values["confidence"] = self.confidence
@@ -205,12 +233,13 @@ def _decision(
     domain: Domain,
     now: datetime,
     confidence: float | None = None,
+    mode: str | None = None,
 ) -> Decision:
-    source = "wizard" if provenance is Provenance.WIZARD else "policy"
+    source = "wizard" if provenance in LABELLING else "policy"
     latency = (now - turn.opened_at).total_seconds() * 1000.0
     summary = domain.summary_of(act)
     return Decision(
-        act, summary, speech_act, source, decided_by, provenance, now, latency, confidence
+        act, summary, speech_act, source, decided_by, provenance, now, latency, confidence, mode
     )
 
 
@@ -295,14 +324,36 @@ class Labelled(_Event):
 
 
 @dataclass(frozen=True, slots=True)
+class ProposalShown(_Event):
+    """supervised: what the current turn waits for (``pending`` of GET /dialogs/{id})."""
+
+    EVENT: ClassVar[str] = "proposal"
+    turn: int
+    action: str | None
+    confidence: float | None
+    deadline: str | None  # RFC 3339
+    held: bool
+    waiting_for: str  # "deadline" | "confirmation" | "wizard"
+
+
+@dataclass(frozen=True, slots=True)
+class Scheduled:
+    """A proposal's deadline was stored: wake the deadline worker to sleep until it."""
+
+    deadline: datetime
+
+
+@dataclass(frozen=True, slots=True)
 class Wake:
     """Wake the dialog's long-polls, handing them the decided turn (None: look again)."""
 
     turn: TurnState | None = None
 
 
-Announcement = DialogOpened | SuggestionShown | ActDecided | Observed | DialogEnded | Labelled
-Effect = Announcement | Wake
+Announcement = (
+    DialogOpened | SuggestionShown | ActDecided | Observed | DialogEnded | Labelled | ProposalShown
+)
+Effect = Announcement | Wake | Scheduled
 
 
 # ---- checks ------------------------------------------------------------------------------------
@@ -394,6 +445,8 @@ def who_acts(dialog: DialogState, number: int, suggestion: Mapping[str, Any] | N
         return TurnPlan(Actor.POLICY, Provenance.BETA_COIN, coin)
     if dialog.mode == "wizard" or policy_act is None:
         return TurnPlan(Actor.WIZARD)
+    if dialog.mode == "supervised":
+        return TurnPlan(Actor.PROPOSAL)
     return TurnPlan(Actor.POLICY, Provenance.POLICY)
 
 
@@ -404,11 +457,14 @@ def open_turn(
     model: TurnModel,
     domain: Domain,
     now: datetime,
+    countdown_seconds: float = DEFAULT_COUNTDOWN_SECONDS,
 ) -> TurnOpening:
-    """Make turn ``number`` current with the suggestion from φ(``posterior``)."""
+    """Make turn ``number`` current with the suggestion from φ(``posterior``).
+    ``countdown_seconds``: a supervised proposal's countdown unless the act has its own."""
     suggestion = model.suggest(posterior.features)
     plan = who_acts(dialog, number, suggestion)
-    teacher_turn = plan.actor is Actor.WIZARD
+    # A proposal is a teacher turn: the wizard's act, if it comes first, is executed.
+    teacher_turn = plan.actor is not Actor.POLICY
     row: dict[str, Any] = {
         "turn": number,
         "opened_at": now,
@@ -423,6 +479,7 @@ def open_turn(
         0, number, now, teacher_turn, None, None, None, None, None, None, None, suggestion
     )
     effects: list[Effect] = []
+    proposal: list[Effect] = []
     if plan.provenance is not None and suggestion is not None:
         decision = _decision(
             turn,
@@ -433,13 +490,165 @@ def open_turn(
             domain,
             now,
             suggestion["confidence"],
+            dialog.mode,
         )
         row.update(decision.columns())
         turn = _mirror(turn, decision.columns())
+    elif plan.actor is Actor.PROPOSAL and suggestion is not None:
+        values = propose(domain, suggestion, now, countdown_seconds)
+        row.update(values)
+        turn = _mirror(turn, values)
+        proposal = list(proposal_effects(dialog, turn))
     effects.append(SuggestionShown(number, suggestion, teacher_turn, turn.act is not None))
     if turn.act is not None:
         effects += [Wake(turn), ActDecided.of(turn)]
+    elif dialog.mode == "supervised" and not proposal:
+        proposal = list(proposal_effects(dialog, turn))  # no policy: says it waits
+    effects += proposal
     return TurnOpening(row, turn, plan, tuple(effects))
+
+
+# ---- supervised: proposals, deadlines, holds ----------------------------------------------------
+
+
+def propose(
+    domain: Domain, suggestion: Mapping[str, Any], now: datetime, countdown_seconds: float
+) -> dict[str, Any]:
+    """The turn's columns of a proposal of ``suggestion``'s act: a deadline after the act's
+    countdown (the default if it has none), or none for an act that needs a confirmation."""
+    act = domain.system_act(str(suggestion["action"]))
+    if act.supervised == "confirm":
+        return {"proposal_deadline": None, "held": False}
+    seconds = act.countdown_seconds if act.countdown_seconds is not None else countdown_seconds
+    return {"proposal_deadline": now + timedelta(seconds=seconds), "held": False}
+
+
+def waiting_for(turn: TurnState) -> str:
+    """What an undecided supervised turn waits for."""
+    if turn.suggestion is None or turn.held:
+        return "wizard"
+    return "deadline" if turn.proposal_deadline is not None else "confirmation"
+
+
+def pending_of(dialog: DialogState, turn: TurnState | None) -> ProposalShown | None:
+    """The supervised dialog's current turn as ``pending`` shows it (None: nothing pends)."""
+    if dialog.mode != "supervised" or dialog.status != "open" or turn is None:
+        return None
+    if turn.act is not None:
+        return None
+    suggestion = turn.suggestion or {}
+    deadline = turn.proposal_deadline
+    return ProposalShown(
+        turn.turn,
+        suggestion.get("action"),
+        suggestion.get("confidence"),
+        None if deadline is None else deadline.isoformat(),
+        turn.held,
+        waiting_for(turn),
+    )
+
+
+def proposal_effects(dialog: DialogState, turn: TurnState) -> tuple[Effect, ...]:
+    shown = pending_of(dialog, turn)
+    if shown is None:
+        return ()
+    if turn.proposal_deadline is not None and not turn.held:
+        return (shown, Scheduled(turn.proposal_deadline))
+    return (shown,)
+
+
+@dataclass(frozen=True, slots=True)
+class TurnChange:
+    """Values written to the current turn, the turn as written, what to announce."""
+
+    turn_values: dict[str, Any]
+    turn: TurnState
+    effects: tuple[Effect, ...]
+
+
+def hold(dialog: DialogState, turn: TurnState | None, number: int) -> TurnChange:
+    """Stop a proposal's clock until a wizard decides."""
+    current = current_turn(dialog, number, turn)
+    if dialog.mode != "supervised" or current.act is not None:
+        raise Conflict(
+            f"turn {number} has no pending proposal to hold", field="turn", status="not_pending"
+        )
+    values: dict[str, Any] = {"held": True}
+    written = _mirror(current, values)
+    return TurnChange(values, written, proposal_effects(dialog, written))
+
+
+def commit_at_deadline(
+    dialog: DialogState,
+    turn: TurnState,
+    model_version_id: int | None,
+    domain: Domain,
+    now: datetime,
+) -> TurnChange:
+    """The proposal nobody overrode or held, executed at its deadline: the policy's act,
+    and no label (the store writes it only if the turn is still undecided, unheld, due)."""
+    if turn.suggestion is None:
+        raise ValueError("a proposal needs a suggestion")
+    suggestion = turn.suggestion
+    decided_by = "policy" if model_version_id is None else f"policy:v{model_version_id}"
+    decision = _decision(
+        turn,
+        str(suggestion["action"]),
+        None,
+        decided_by,
+        Provenance.DEADLINE,
+        domain,
+        now,
+        suggestion.get("confidence"),
+        dialog.mode,
+    )
+    values = decision.columns()
+    written = _mirror(turn, values)
+    return TurnChange(values, written, (Wake(written), ActDecided.of(written)))
+
+
+def take_current_turn(
+    dialog: DialogState,
+    turn: TurnState | None,
+    suggestion: Mapping[str, Any] | None,
+    model_version_id: int,
+    domain: Domain,
+    now: datetime,
+    countdown_seconds: float = DEFAULT_COUNTDOWN_SECONDS,
+) -> TurnChange | None:
+    """After a mode switch (``dialog`` in its new mode): the policy takes the waiting
+    undecided turn (autonomous), proposes for it (supervised), or a proposal is withdrawn
+    (any other mode). None: nothing changes."""
+    if dialog.status != "open" or turn is None or turn.act is not None:
+        return None
+    values: dict[str, Any] = {}
+    if suggestion is not None and turn.suggestion is None:
+        values["suggestion"] = dict(suggestion)
+    if dialog.mode == "autonomous" and suggestion is not None:
+        decision = _decision(
+            turn,
+            str(suggestion["action"]),
+            None,
+            f"policy:v{model_version_id}",
+            Provenance.POLICY,
+            domain,
+            now,
+            suggestion.get("confidence"),
+            dialog.mode,
+        )
+        values.update(decision.columns(), teacher_turn=False)
+        written = _mirror(turn, values)
+        return TurnChange(values, written, (Wake(written), ActDecided.of(written)))
+    if dialog.mode == "supervised":
+        if suggestion is not None:
+            values.update(propose(domain, suggestion, now, countdown_seconds))
+        values["teacher_turn"] = True
+        written = _mirror(turn, values)
+        return TurnChange(values, written, proposal_effects(dialog, written))
+    if turn.proposal_deadline is None and not turn.held and not values:
+        return None
+    values.update(proposal_deadline=None, held=False)
+    return TurnChange(values, _mirror(turn, values), ())
 
 
 def open_dialog(
@@ -454,6 +663,7 @@ def open_dialog(
     model: TurnModel,
     domain: Domain,
     now: datetime,
+    countdown_seconds: float = DEFAULT_COUNTDOWN_SECONDS,
 ) -> DialogOpening:
     """A dialog in ``mode`` (β: given, else the retrain's for dagger, else the default)."""
     if mode == "autonomous" and model.policy is None:
@@ -487,7 +697,8 @@ def open_dialog(
         "excluded": False,
     }
     dialog = DialogState(0, robot, mode, chosen, "open", 1, seed, belief)
-    return DialogOpening(row, dialog, open_turn(dialog, 1, posterior, model, domain, now))
+    first = open_turn(dialog, 1, posterior, model, domain, now, countdown_seconds)
+    return DialogOpening(row, dialog, first)
 
 
 # ---- observing ---------------------------------------------------------------------------------
@@ -514,6 +725,7 @@ def apply_observation(
     model: TurnModel,
     domain: Domain,
     now: datetime,
+    countdown_seconds: float = DEFAULT_COUNTDOWN_SECONDS,
 ) -> ObservationStep:
     """Report ``observation`` (stored form; ``evidence`` its decoding) for turn ``number``."""
     current = current_turn(dialog, number, turn)
@@ -550,7 +762,7 @@ def apply_observation(
         effects += [DialogEnded(number, "end_act"), Wake()]
     else:
         dialog_values.update(current_turn=number + 1)
-        following = open_turn(dialog, number + 1, posterior, model, domain, now)
+        following = open_turn(dialog, number + 1, posterior, model, domain, now, countdown_seconds)
         effects += following.effects
     return ObservationStep(
         current.id, turn_values, dialog_values, marginals, done, following, tuple(effects)
@@ -578,10 +790,17 @@ def apply_decision(
     wizard: str,
     domain: Domain,
     now: datetime,
+    accept: bool = False,
+    reason: str | None = None,
 ) -> DecisionStep:
-    """``wizard`` chose ``act`` for turn ``number``: it is the turn's label either way."""
+    """``wizard`` chose ``act`` for turn ``number``: it is the turn's label either way.
+    ``accept``: the wizard accepted the shown suggestion (provenance ``accept`` if ``act``
+    is the suggestion's); ``reason``: why, stored when ``act`` overrides the suggestion."""
     current = current_turn(dialog, number, turn)
     values: dict[str, Any] = {"label": act, "label_by": wizard, "label_at": now}
+    suggested = None if current.suggestion is None else current.suggestion.get("action")
+    if reason is not None and suggested is not None and act != suggested:
+        values["label_reason"] = reason
     executed = bool(current.teacher_turn)
     decision = None
     if executed:
@@ -592,7 +811,11 @@ def apply_decision(
                 field="turn",
                 current_turn=dialog.current_turn,
             )
-        decision = _decision(current, act, speech_act, wizard, Provenance.WIZARD, domain, now)
+        accepted = accept and suggested is not None and act == suggested
+        provenance = Provenance.ACCEPT if accepted else Provenance.WIZARD
+        decision = _decision(
+            current, act, speech_act, wizard, provenance, domain, now, mode=dialog.mode
+        )
         values.update(decision.columns())
     written = _mirror(current, values)
     effects: list[Effect] = [Wake(written)] if executed else []
@@ -604,7 +827,8 @@ def apply_decision(
 def mode_change(
     mode: str, beta: float, new_mode: str | None, new_beta: float | None, has_policy: bool
 ) -> tuple[str, float]:
-    """The (mode, β) a dialog switches to; applies from the next turn that becomes current."""
+    """The (mode, β) a dialog switches to (`take_current_turn` then acts on the waiting
+    turn); a supervised dialog without a policy waits for the wizard."""
     if new_mode == "autonomous" and not has_policy:
         raise Conflict(f"{NO_POLICY}: a dialog cannot run autonomously", field="mode")
     mode = mode if new_mode is None else new_mode

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, fields
+from datetime import datetime
 from typing import Any, cast
 
-from sqlalchemy import Connection, Table, and_, bindparam, insert, null, select, update
+from sqlalchemy import Connection, Table, and_, bindparam, func, insert, null, select, update
 from sqlalchemy.orm import Session
 
 from ozmimic.db.base import aware, utcnow
@@ -53,7 +54,7 @@ _ANSWER_COLUMNS = [f.name for f in fields(StoredAnswer)]
 
 
 @functools.cache
-def _loop_state_statement(belief: bool, answer: bool) -> Any:
+def _loop_state_statement(belief: bool, answer: bool, suggestion: bool = False) -> Any:
     """The dialog, its current turn and (optionally) the stored answer for the request's
     idempotency key, in one Core query: the turn loop needs all three every time."""
     columns: list[Any] = [_DIALOGS.c[name] for name in _LOOP_DIALOG_COLUMNS]
@@ -68,6 +69,8 @@ def _loop_state_statement(belief: bool, answer: bool) -> Any:
         )
     if belief:
         columns.append(_DIALOGS.c.belief)
+    if suggestion:
+        columns.append(_TURNS.c.suggestion)
     return select(*columns).select_from(joined).where(_DIALOGS.c.id == bindparam("dialog_id"))
 
 
@@ -80,13 +83,19 @@ _LOCK_DIALOG = (
 )
 
 
-def _loop_state(row: Any, belief: bool, answer: bool) -> TurnLoopState:
+def _loop_state(row: Any, belief: bool, answer: bool, suggestion: bool = False) -> TurnLoopState:
     n_dialog, n_turn = len(_LOOP_DIALOG_COLUMNS), len(_LOOP_TURN_COLUMNS)
-    dialog = DialogState(*row[:n_dialog], *([row[-1]] if belief else []))
-    turn_id, number, opened_at, *rest = row[n_dialog : n_dialog + n_turn]
+    extra = list(row[n_dialog + n_turn + (len(_ANSWER_COLUMNS) if answer else 0) :])
+    suggested = extra.pop() if suggestion else None
+    dialog = DialogState(*row[:n_dialog], *(extra[:1] if belief else []))
+    values = dict(zip(_LOOP_TURN_COLUMNS, row[n_dialog : n_dialog + n_turn], strict=True))
     turn = None
-    if turn_id is not None:
-        turn = TurnState(turn_id, number, aware(opened_at), *rest)
+    if values["id"] is not None:
+        values["opened_at"] = aware(values["opened_at"])
+        if values["proposal_deadline"] is not None:
+            values["proposal_deadline"] = aware(values["proposal_deadline"])
+        values["held"] = bool(values["held"])
+        turn = TurnState(**values, suggestion=suggested)
     stored = None
     if answer:
         answer_values = row[n_dialog + n_turn : n_dialog + n_turn + len(_ANSWER_COLUMNS)]
@@ -131,6 +140,24 @@ def _turn_update_statement(names: frozenset[str], nulls: frozenset[str]) -> Any:
 
 _INSERT_KEY = insert(_KEYS)
 
+# supervised: the current turn of an open supervised dialog whose proposal's clock runs.
+_RUNNING_CLOCK = and_(
+    _TURNS.c.act.is_(None),
+    _TURNS.c.held.is_(False),
+    _TURNS.c.proposal_deadline.is_not(None),
+    _DIALOGS.c.id == _TURNS.c.dialog_id,
+    _DIALOGS.c.current_turn == _TURNS.c.turn,
+    _DIALOGS.c.status == "open",
+    _DIALOGS.c.mode == "supervised",
+)
+_NEXT_DEADLINE = select(func.min(_TURNS.c.proposal_deadline)).where(_RUNNING_CLOCK)
+_DUE_DIALOGS = (
+    select(_TURNS.c.dialog_id)
+    .where(_RUNNING_CLOCK, _TURNS.c.proposal_deadline <= bindparam("now"))
+    .order_by(_TURNS.c.proposal_deadline)
+    .limit(bindparam("limit"))
+)
+
 
 _CORE_CONNECTION = "ozmimic_core_connection"
 
@@ -167,9 +194,11 @@ class DialogRepository:
         lock: bool = False,
         belief: bool = False,
         idempotency: tuple[str, str] | None = None,
+        suggestion: bool = False,
     ) -> TurnLoopState | None:
         """The dialog and its current turn; ``idempotency`` (scope, key) also reads the
-        answer stored for that key, ``belief`` the dialog's belief state."""
+        answer stored for that key, ``belief`` the dialog's belief state, ``suggestion``
+        the turn's suggestion."""
         connection = self._core()
         params: dict[str, Any] = {"dialog_id": dialog_id}
         locking = lock and connection.dialect.name != "sqlite"
@@ -177,9 +206,10 @@ class DialogRepository:
             return None
         if idempotency is not None:
             params["scope"], params["key"] = idempotency
-        statement = _loop_state_statement(belief, idempotency is not None)
+        answer = idempotency is not None
+        statement = _loop_state_statement(belief, answer, suggestion)
         row = connection.execute(statement, params).first()
-        return None if row is None else _loop_state(row, belief, idempotency is not None)
+        return None if row is None else _loop_state(row, belief, answer, suggestion)
 
     def insert(self, row: dict[str, Any]) -> int:
         """Insert a dialog (attribute values) with a prebuilt Core INSERT; returns its id."""
@@ -207,6 +237,31 @@ class DialogRepository:
         statement = _turn_update_statement(frozenset(values), nulls)
         params = {f"new_{name}": value for name, value in values.items() if value is not None}
         self._core().execute(statement, {"turn_id": turn_id, **params})
+
+    def commit_proposal(self, turn_id: int, values: dict[str, Any], now: datetime) -> bool:
+        """Compare-and-set: write ``values`` only if the turn is still undecided, not held,
+        and its deadline has come (so one replica, once, commits a proposal)."""
+        statement = (
+            update(_TURNS)
+            .where(
+                _TURNS.c.id == turn_id,
+                _TURNS.c.act.is_(None),
+                _TURNS.c.held.is_(False),
+                _TURNS.c.proposal_deadline <= now,
+            )
+            .values({name: null() if value is None else value for name, value in values.items()})
+        )
+        return bool(self._core().execute(statement).rowcount)
+
+    def next_deadline(self) -> datetime | None:
+        """The earliest deadline of a proposal whose clock runs."""
+        value = self._core().execute(_NEXT_DEADLINE).scalar()
+        return None if value is None else aware(value)
+
+    def due_dialogs(self, now: datetime, limit: int = 100) -> list[int]:
+        """Dialogs whose current proposal is due at ``now``, the earliest first."""
+        rows = self._core().execute(_DUE_DIALOGS, {"now": now, "limit": limit})
+        return [int(row[0]) for row in rows]
 
     def turn(self, dialog_id: int, turn: int) -> Turn | None:
         return self.session.scalar(_TURN, {"dialog_id": dialog_id, "turn": turn})

@@ -26,6 +26,7 @@ from ozmimic.dialogs.schemas import (
     DialogEndIn,
     DialogOut,
     DialogUpdate,
+    HoldIn,
     LabelIn,
     NextAction,
     ObservationIn,
@@ -202,9 +203,23 @@ def update_dialog(
     session: SessionDep,
     runtime: RuntimeDep,
 ) -> DialogOut:
-    """Switch mode or β; the current turn keeps its decider, later turns use the new mode
-    (wizard)."""
+    """Switch mode or β; an undecided current turn is taken by the new mode at once
+    (autonomous: the policy's act runs; supervised: proposed with a deadline), decided
+    turns keep theirs (wizard)."""
     return DialogService(session, runtime, principal).update(dialog_id, body)
+
+
+@router.post("/{dialog_id}/hold", operation_id="holdProposal", response_model=DialogOut)
+@queued_writer
+def hold_proposal(
+    dialog_id: DialogId,
+    body: HoldIn,
+    principal: Wizard,
+    session: SessionDep,
+    runtime: RuntimeDep,
+) -> DialogOut:
+    """supervised: stop the clock of the current turn's proposal until a decision (wizard)."""
+    return DialogService(session, runtime, principal).hold(dialog_id, body)
 
 
 @router.post("/{dialog_id}/end", operation_id="endDialog", response_model=DialogOut)

@@ -7,8 +7,11 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-Mode = Literal["wizard", "dagger", "autonomous"]
+Mode = Literal["wizard", "dagger", "autonomous", "supervised"]
 Source = Literal["wizard", "policy"]
+# Who decided a turn's act; only "wizard" and "accept" are teacher labels.
+ProvenanceName = Literal["wizard", "accept", "deadline", "policy", "coin"]
+WaitingFor = Literal["deadline", "confirmation", "wizard"]
 ROBOT_PATTERN = r"^[A-Za-z0-9_.:-]{1,128}$"
 ACT_NAME = Field(min_length=1, max_length=64)
 PROBABILITY_TOLERANCE = 1e-3
@@ -54,6 +57,20 @@ class DialogUpdate(BaseModel):
     beta: float | None = Field(default=None, ge=0.0, le=1.0)
 
 
+class Pending(BaseModel):
+    """supervised: what the current, undecided turn waits for."""
+
+    turn: int
+    action: str | None = Field(description="The proposed act (null: no policy yet)")
+    confidence: float | None
+    deadline: datetime | None = Field(
+        description="When the proposal commits unless a wizard decides or holds first "
+        "(null: it waits for a confirmation or for the wizard)"
+    )
+    held: bool
+    waiting_for: WaitingFor
+
+
 class DialogOut(BaseModel):
     id: int
     robot: str
@@ -70,6 +87,9 @@ class DialogOut(BaseModel):
     created_at: datetime
     ended_at: datetime | None
     end_reason: str | None
+    pending: Pending | None = Field(
+        default=None, description="supervised: the current turn's proposal (not in lists)"
+    )
 
 
 class NextAction(BaseModel):
@@ -157,6 +177,22 @@ class DecisionIn(BaseModel):
     turn: int = Field(ge=1, le=100_000)
     action: str = ACT_NAME
     speech_act: str | None = Field(default=None, max_length=512)
+    accept: bool = Field(
+        default=False, description="The wizard accepted the shown suggestion (provenance accept)"
+    )
+    provenance: Literal["wizard", "accept"] | None = Field(
+        default=None, description='Same as accept: true when "accept"'
+    )
+    reason: str | None = Field(
+        default=None, max_length=512, description="Why, when the act overrides the suggestion"
+    )
+
+
+class HoldIn(BaseModel):
+    """Stop the clock of the current turn's proposal until a wizard decides."""
+
+    model_config = ConfigDict(extra="forbid")
+    turn: int = Field(ge=1, le=100_000)
 
 
 class DecisionResult(BaseModel):
@@ -165,6 +201,7 @@ class DecisionResult(BaseModel):
     executed: bool = Field(description="False when the policy's act ran and this is a label")
     source: Source
     label: str
+    provenance: ProvenanceName | None = None
 
 
 class LabelIn(BaseModel):
@@ -188,6 +225,10 @@ class TurnOut(BaseModel):
     source: Source | None
     confidence: float | None
     decided_by: str | None
+    mode: Mode | None = Field(default=None, description="The dialog's mode when decided")
+    provenance: ProvenanceName | None = Field(default=None, description="Who decided the act")
+    proposal_deadline: datetime | None = None
+    held: bool = False
     suggestion: Suggestion | None
     teacher_turn: bool | None
     beta_coin: float | None

@@ -17,7 +17,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from ozmimic.auth.principal import Principal
-from ozmimic.db.base import utcnow
+from ozmimic.db.base import aware, utcnow
 from ozmimic.db.session import on_commit
 from ozmimic.dialogs import engine
 from ozmimic.dialogs.codec import check_evidence, evidence_of, stored_of_wire
@@ -26,6 +26,7 @@ from ozmimic.dialogs.engine import (
     DialogState,
     Effect,
     Labelled,
+    Scheduled,
     TurnOpening,
     TurnState,
     Wake,
@@ -39,15 +40,32 @@ from ozmimic.dialogs.schemas import (
     DialogDetail,
     DialogOut,
     DialogUpdate,
+    HoldIn,
     LabelIn,
     NextAction,
     ObservationIn,
     ObservationResult,
+    Pending,
     TurnOut,
 )
 from ozmimic.errors import Conflict, Forbidden, NotFound
 from ozmimic.models import Dialog, Turn
 from ozmimic.runtime import Runtime
+
+SYSTEM = Principal(kind="system", id=0, name="deadlines", role="admin")
+
+
+def commit_due_proposals(runtime: Runtime, limit: int) -> int:
+    """Commit every supervised proposal whose deadline has come, one transaction each."""
+    with runtime.read_sessionmaker() as session:
+        due = DialogRepository(session).due_dialogs(utcnow(), limit)
+    committed = 0
+    for dialog_id in due:
+        with runtime.sessionmaker.begin() as session:
+            if DialogService(session, runtime, SYSTEM).commit_due(dialog_id):
+                committed += 1
+    return committed
+
 
 # The dialog columns an answer shows (table attribute names).
 _ANSWERED = (
@@ -66,6 +84,44 @@ _ANSWERED = (
     "ended_at",
     "end_reason",
 )
+
+
+def pending_out(dialog: DialogState, turn: TurnState | None) -> Pending | None:
+    shown = engine.pending_of(dialog, turn)
+    if shown is None:
+        return None
+    return Pending(turn=shown.turn, **shown.payload())
+
+
+def _state_of(dialog: Dialog) -> DialogState:
+    return DialogState(
+        dialog.id,
+        dialog.robot,
+        dialog.mode,
+        dialog.beta,
+        dialog.status,
+        dialog.current_turn,
+        dialog.seed,
+    )
+
+
+def _turn_state(turn: Turn) -> TurnState:
+    return TurnState(
+        turn.id,
+        turn.turn,
+        aware(turn.opened_at),
+        turn.teacher_turn,
+        turn.act,
+        turn.summary_act,
+        turn.speech_act,
+        turn.source,
+        turn.confidence,
+        turn.decided_by,
+        turn.label,
+        turn.suggestion,
+        None if turn.proposal_deadline is None else aware(turn.proposal_deadline),
+        bool(turn.held),
+    )
 
 
 def dialog_out(dialog: Dialog | Mapping[str, Any], suggestion: dict[str, Any] | None) -> DialogOut:
@@ -128,6 +184,7 @@ class DialogService:
         lock: bool = False,
         belief: bool = False,
         request: IdempotentRequest | None = None,
+        suggestion: bool = False,
     ) -> TurnLoopState:
         """The dialog and its current turn (and the answer stored for ``request``'s key)."""
         loaded = self.dialogs.turn_loop_state(
@@ -135,6 +192,7 @@ class DialogService:
             lock=lock,
             belief=belief,
             idempotency=request.lookup if request is not None else None,
+            suggestion=suggestion,
         )
         if loaded is None:
             raise NotFound(f"no dialog with id {dialog_id}", field="dialog_id")
@@ -156,14 +214,19 @@ class DialogService:
         rollback: nobody hears of a turn that was not stored)."""
         bus, waiters = self.runtime.bus, self.runtime.waiters
         prepared: list[tuple[str | None, int, Any]] = []
+        alarm = False
         for effect in effects:
-            if isinstance(effect, Wake):
+            if isinstance(effect, Scheduled):
+                alarm = True
+            elif isinstance(effect, Wake):
                 action = None if effect.turn is None else self._next_action_of(effect.turn)
                 prepared.append((None, 0, action))
             else:
                 prepared.append((effect.EVENT, effect.turn, effect.payload()))
 
         def publish() -> None:
+            if alarm:  # the deadline worker sleeps until the nearest deadline: a new one
+                self.runtime.deadline_alarm.ring()
             for event, turn, value in prepared:
                 if event is None:
                     # The decided act goes straight to parked long-polls: no second read.
@@ -183,6 +246,10 @@ class DialogService:
             source=turn.source,
             confidence=turn.confidence,
         )
+
+    @property
+    def _countdown(self) -> float:
+        return float(self.runtime.settings.supervised_countdown_seconds)
 
     # ---- opening a dialog -------------------------------------------------------------------
     def open(self, body: DialogCreate, request: IdempotentRequest) -> tuple[int, DialogOut]:
@@ -205,10 +272,12 @@ class DialogService:
             model=self.runtime.models.current(self.session),
             domain=self.domain,
             now=utcnow(),
+            countdown_seconds=self._countdown,
         )
         dialog_id = self.dialogs.insert(opening.row)
         self._insert_turn(dialog_id, opening.first)
         out = dialog_out({**opening.row, "id": dialog_id}, opening.first.turn.suggestion)
+        out.pending = pending_out(opening.dialog, opening.first.turn)
         answer = out.model_dump(mode="json")
         request.remember(self.session, 201, answer)
         # The dialog first, so that consoles hear of it before its first suggestion.
@@ -246,6 +315,7 @@ class DialogService:
             self.runtime.models.current(self.session),
             self.domain,
             utcnow(),
+            self._countdown,
         )
         self.dialogs.update_turn(step.turn_id, step.turn_values)
         if not self.dialogs.advance(dialog.id, body.turn, step.dialog_values):
@@ -271,7 +341,7 @@ class DialogService:
         self, dialog_id: int, body: DecisionIn, request: IdempotentRequest
     ) -> DecisionResult:
         engine.check_act(self.domain, body.action, "action")
-        loaded = self._load_turn_loop(dialog_id, lock=True, request=request)
+        loaded = self._load_turn_loop(dialog_id, lock=True, request=request, suggestion=True)
         replay = request.replay_of(loaded.answer)
         if replay is not None:
             return DecisionResult.model_validate(replay[1])
@@ -285,6 +355,8 @@ class DialogService:
             self.principal.label,
             self.domain,
             utcnow(),
+            accept=body.accept or body.provenance == "accept",
+            reason=body.reason,
         )
         self.dialogs.update_turn(step.turn.id, step.turn_values)
         result = DecisionResult(
@@ -293,6 +365,7 @@ class DialogService:
             executed=step.executed,
             source=step.turn.source or "wizard",
             label=body.action,
+            provenance=None if step.decision is None else step.decision.provenance.value,
         )
         request.remember(self.session, 200, result.model_dump(mode="json"))
         self._emit(dialog.id, dialog.robot, step.effects)
@@ -355,7 +428,40 @@ class DialogService:
         )
         dialog.mode, dialog.beta = mode, beta
         self.session.flush()
-        return dialog_out(dialog, self._suggestion_of_current(dialog))
+        current = self.dialogs.turn(dialog.id, dialog.current_turn)
+        turn = None if current is None else _turn_state(current)
+        if turn is not None and turn.act is None:
+            turn = self._act_on_waiting_turn(dialog, turn)
+        out = dialog_out(dialog, None if turn is None else turn.suggestion)
+        out.pending = pending_out(_state_of(dialog), turn)
+        return out
+
+    def _act_on_waiting_turn(self, dialog: Dialog, turn: TurnState) -> TurnState:
+        """A mode switch acts on the undecided current turn: the policy takes it, proposes
+        for it, or a proposal is withdrawn."""
+        suggestion = turn.suggestion
+        model = self.runtime.models.current(self.session)
+        if suggestion is None and dialog.mode in ("autonomous", "supervised"):
+            features = self.dialogs.turn(dialog.id, turn.turn)
+            if features is not None and features.features is not None:
+                import numpy as np
+
+                suggestion = model.suggest(np.asarray(features.features, dtype=float))
+        change = engine.take_current_turn(
+            _state_of(dialog),
+            turn,
+            suggestion,
+            model.version_id,
+            self.domain,
+            utcnow(),
+            self._countdown,
+        )
+        if change is None:
+            return turn
+        self.dialogs.update_turn(turn.id, change.turn_values)
+        self.session.expire_all()
+        self._emit(dialog.id, dialog.robot, change.effects)
+        return change.turn
 
     def end(self, dialog_id: int, reason: str | None) -> DialogOut:
         dialog = self._load(dialog_id, lock=True)
@@ -376,10 +482,51 @@ class DialogService:
         dialog = self._load(dialog_id)
         turns = self.dialogs.turns(dialog.id)
         current = next((t for t in turns if t.turn == dialog.current_turn), None)
-        return DialogDetail(
-            **dialog_out(dialog, current.suggestion if current is not None else None).model_dump(),
-            turns=[turn_out(t) for t in turns],
+        out = dialog_out(dialog, current.suggestion if current is not None else None)
+        out.pending = pending_out(
+            _state_of(dialog), None if current is None else _turn_state(current)
         )
+        return DialogDetail(**out.model_dump(), turns=[turn_out(t) for t in turns])
+
+    # ---- supervised -------------------------------------------------------------------------
+    def hold(self, dialog_id: int, body: HoldIn) -> DialogOut:
+        """Stop the clock of the current turn's proposal until a wizard decides."""
+        loaded = self._load_turn_loop(dialog_id, lock=True, suggestion=True)
+        change = engine.hold(loaded.dialog, loaded.turn, body.turn)
+        self.dialogs.update_turn(change.turn.id, change.turn_values)
+        self._emit(loaded.dialog.id, loaded.dialog.robot, change.effects)
+        dialog = self._load(dialog_id)
+        self.session.refresh(dialog)
+        out = dialog_out(dialog, change.turn.suggestion)
+        out.pending = pending_out(loaded.dialog, change.turn)
+        return out
+
+    def commit_due(self, dialog_id: int) -> bool:
+        """The current turn's proposal executed if its deadline has come and nobody decided
+        or held it (compare-and-set: exactly one replica commits it)."""
+        loaded = self.dialogs.turn_loop_state(dialog_id, lock=True, suggestion=True)
+        if loaded is None or loaded.turn is None:
+            return False
+        dialog, turn = loaded.dialog, loaded.turn
+        now = utcnow()
+        due = (
+            dialog.status == "open"
+            and dialog.mode == "supervised"
+            and turn.act is None
+            and not turn.held
+            and turn.suggestion is not None
+            and turn.proposal_deadline is not None
+            and turn.proposal_deadline <= now
+        )
+        if not due:
+            return False
+        row = self.dialogs.turn(dialog.id, turn.turn)
+        version = None if row is None else row.model_version_id
+        change = engine.commit_at_deadline(dialog, turn, version, self.domain, now)
+        if not self.dialogs.commit_proposal(turn.id, change.turn_values, now):
+            return False
+        self._emit(dialog.id, dialog.robot, change.effects)
+        return True
 
     def list(
         self, robot: str | None, status: str | None, limit: int, offset: int

@@ -19,6 +19,7 @@ EVENT_TYPES = (
     "dialog.opened",
     "observation",
     "suggestion",
+    "proposal",
     "decision",
     "label",
     "dialog.ended",
