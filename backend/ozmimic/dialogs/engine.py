@@ -85,7 +85,7 @@ __all__ = [
     "who_acts",
 ]
 
-DEFAULT_BETA = {"wizard": 1.0, "dagger": 0.5, "autonomous": 0.0}
+DEFAULT_BETA = {"wizard": 1.0, "dagger": 0.5, "autonomous": 0.0, "supervised": 1.0}
 NO_POLICY = "no trained policy is active yet"
 DEFAULT_COUNTDOWN_SECONDS = 3.0  # settings.supervised_countdown_seconds' default
 

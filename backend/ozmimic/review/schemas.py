@@ -43,6 +43,10 @@ class ReplayTurn(BaseModel):
     speech_act: str | None
     source: Source | None
     decided_by: str | None
+    mode: str | None = Field(default=None, description="The dialog's mode when decided")
+    provenance: str | None = Field(
+        default=None, description="wizard | accept | deadline | policy | coin"
+    )
     decision_latency_ms: float | None
     suggestion: Suggestion | None
     confidence: float | None

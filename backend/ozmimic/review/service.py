@@ -84,6 +84,8 @@ def replay_turn(turn: Turn, changes: int) -> ReplayTurn:
         speech_act=turn.speech_act,
         source=turn.source,
         decided_by=turn.decided_by,
+        mode=turn.mode,
+        provenance=turn.provenance,
         decision_latency_ms=turn.decision_latency_ms,
         suggestion=turn.suggestion,
         confidence=turn.confidence,

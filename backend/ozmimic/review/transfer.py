@@ -62,6 +62,8 @@ TURN_FIELDS = [
     "source",
     "confidence",
     "decided_by",
+    "mode",
+    "provenance",
     "decision_latency_ms",
     "label",
     "label_by",
@@ -90,6 +92,8 @@ TURN_CSV_COLUMNS = [
     "label",
     "label_by",
     "excluded",
+    "provenance",
+    "dialog_mode",
     *OBSERVATION_FIELDS,
 ]
 
@@ -199,7 +203,7 @@ def export_turns_csv(session: Session, dialog_ids: list[int], domain: Any) -> It
             row: list[Any] = [
                 dialog.id,
                 dialog.robot,
-                dialog.mode,
+                turn.mode or dialog.mode,  # the mode in force when this turn was decided
                 turn.turn,
                 turn.act,
                 turn.summary_act,
@@ -212,6 +216,8 @@ def export_turns_csv(session: Session, dialog_ids: list[int], domain: Any) -> It
                 turn.label,
                 turn.label_by,
                 int(bool(turn.excluded)),
+                turn.provenance,
+                dialog.mode,
             ]
             row += csv_cells(turn.observation)
             marginals = turn.marginals or {}
