@@ -1,0 +1,225 @@
+"""Supervised autonomy, nobody watching: how close to its deadline each proposal reaches the robot.
+
+Against a real server (SQLite) with a learned policy (recorded demonstrations, one retrain
+through the API): 16 robots run supervised dialogs and nobody decides or holds. Each
+robot reads the proposal's deadline (`pending.deadline` of GET /dialogs/{id}), parks in
+`next-action?wait=…`, and notes when the act arrives; the offset is arrival − deadline
+(one machine, one wall clock). An SSE listener counts the `decision` events per turn: each
+proposal is committed once. The baseline in the same run is the wizard path: a wizard's
+decision → the robot's long-poll returning it. Prints the baseline, the counts, and last
+the p99 offset (goal: within 50 ms, none early, none twice).
+
+    .venv/bin/python bench/supervised.py [--robots 16] [--turns 8] [--countdown 1.0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "backend")]
+
+REPLIES = {"offer_more": "affirm", "offer_questions": "ask_on-topic", "present": "silence"}
+
+
+def train(server: Any) -> None:
+    import httpx
+    from tests.integration.retrain_helpers import record_dialogs, simulated_dialogs
+
+    record_dialogs(server.database_url, simulated_dialogs(12, seed=3))
+    admin = {"Authorization": f"Bearer {server.admin_token}"}
+    with httpx.Client(base_url=server.url, headers=admin, timeout=600) as http:
+        response = http.post("/api/v1/models/retrain", json={"activate": True})
+        response.raise_for_status()
+        version = response.json()["version"]
+        if not version["active"]:
+            http.post(f"/api/v1/models/{version['id']}/activate").raise_for_status()
+
+
+def listen(url: str, token: str, seen: list[dict[str, Any]], stop: threading.Event) -> None:
+    import httpx
+
+    headers = {"Authorization": f"Bearer {token}"}
+    with (
+        httpx.Client(base_url=url, headers=headers, timeout=None) as http,
+        http.stream("GET", "/api/v1/events") as stream,
+    ):
+        for line in stream.iter_lines():
+            if line.startswith("data:"):
+                seen.append(json.loads(line[5:]))
+            if stop.is_set():
+                return
+
+
+class SupervisedRobot:
+    """Runs supervised dialogs for `turns` turns; nobody decides anything."""
+
+    def __init__(self, url: str, token: str, name: str, turns: int) -> None:
+        from ozmimic.client import RobotClient
+
+        self.client = RobotClient(url, token)
+        self.name, self.turns = name, turns
+        self.offsets: list[float] = []  # ms, arrival − deadline
+        self.received: Counter[tuple[int, int]] = Counter()
+        self.waiting_for: Counter[str] = Counter()
+        self.errors: list[str] = []
+
+    def run(self) -> None:
+        try:
+            self._run()
+        except Exception as error:  # reported, not raised in the thread
+            self.errors.append(repr(error))
+
+    def _run(self) -> None:
+        client, done = self.client, 0
+        dialog = client.open_dialog(self.name, "supervised")
+        pending, turn = dialog.pending, 1
+        while done < self.turns:
+            if pending is None or pending.deadline is None:
+                # A "confirm" act (say, end) waits for a wizard: nobody watches, so the
+                # robot ends the dialog itself and starts another.
+                self.waiting_for[pending.waiting_for if pending else "none"] += 1
+                client.end(dialog.id, "bench")
+                dialog = client.open_dialog(self.name, "supervised")
+                pending, turn = dialog.pending, 1
+                continue
+            deadline = pending.deadline.timestamp()
+            action = client.next_action(dialog.id, wait=max(0.0, deadline - time.time()) + 5)
+            arrived = time.time()
+            if action is None:
+                self.errors.append(f"dialog {dialog.id} turn {turn}: no act 5 s after deadline")
+                return
+            self.offsets.append((arrived - deadline) * 1000)
+            self.received[(dialog.id, turn)] += 1
+            self.waiting_for["deadline"] += 1
+            done += 1
+            reply = REPLIES.get(action.action, "silence")
+            observed = client.observe(dialog.id, turn, user_act=reply, attention=True)
+            if observed.done:
+                dialog = client.open_dialog(self.name, "supervised")
+                pending, turn = dialog.pending, 1
+                continue
+            turn = observed.next_turn or turn + 1
+            pending = client.dialog(dialog.id).pending
+        client.end(dialog.id, "bench")
+
+
+def wizard_round(robot: Any, wizard: Any, name: str) -> float:
+    """A wizard dialog: the decision → the robot's parked long-poll (ms)."""
+    dialog = robot.open_dialog(name)
+    returned: list[float] = []
+    parked = threading.Event()
+
+    def poll() -> None:
+        parked.set()
+        robot.next_action(dialog.id, wait=10)
+        returned.append(time.perf_counter())
+
+    poller = threading.Thread(target=poll)
+    poller.start()
+    parked.wait()
+    time.sleep(0.05)
+    sent = time.perf_counter()
+    wizard.decide(dialog.id, 1, "present")
+    poller.join()
+    robot.end(dialog.id, "bench")
+    return (returned[0] - sent) * 1000
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", type=int, default=16)
+    parser.add_argument("--turns", type=int, default=8, help="committed turns per robot")
+    parser.add_argument("--countdown", type=float, default=1.0, help="default countdown (s)")
+    parser.add_argument("--baseline-rounds", type=int, default=30)
+    args = parser.parse_args()
+
+    from tests.fixtures.database import sqlite_database
+    from tests.fixtures.live_server import LiveServer
+    from tests.fixtures.seeding import seed_accounts
+
+    from ozmimic.client import RobotClient, WizardClient
+
+    with tempfile.TemporaryDirectory() as tmp, sqlite_database(Path(tmp)) as url:
+        credentials = seed_accounts(url)
+        env = {"OZMIMIC_SUPERVISED_COUNTDOWN_SECONDS": str(args.countdown)}
+        server = LiveServer(url, credentials, Path(tmp) / "server.log", extra_env=env)
+        server.start()
+        try:
+            train(server)
+            robot = RobotClient(server.url, credentials.robot_token)
+            wizard = WizardClient(server.url, credentials.wizard_token)
+            name = credentials.robot_name
+            for _ in range(3):
+                wizard_round(robot, wizard, name)
+            baseline = [wizard_round(robot, wizard, name) for _ in range(args.baseline_rounds)]
+            seen: list[dict[str, Any]] = []
+            stop = threading.Event()
+            listener = threading.Thread(
+                target=listen, args=(server.url, server.admin_token, seen, stop), daemon=True
+            )
+            listener.start()
+            time.sleep(0.5)
+            robots = [
+                SupervisedRobot(server.url, credentials.robot_token, name, args.turns)
+                for _ in range(args.robots)
+            ]
+            threads = [threading.Thread(target=r.run) for r in robots]
+            started = time.perf_counter()
+            for thread in threads:
+                thread.start()
+            for thread in threads:
+                thread.join()
+            wall = time.perf_counter() - started
+            time.sleep(args.countdown + 0.5)  # a second commit would have come by now
+            stop.set()
+        finally:
+            server.stop()
+    errors = [e for r in robots for e in r.errors]
+    offsets = [o for r in robots for o in r.offsets]
+    received: Counter[tuple[int, int]] = Counter()
+    waits: Counter[str] = Counter()
+    for r in robots:
+        received.update(r.received)
+        waits.update(r.waiting_for)
+    committed = Counter(
+        (e["dialog_id"], e["turn"])
+        for e in seen
+        if e["type"] == "decision" and (e["dialog_id"], e["turn"]) in received
+    )
+    twice = sum(1 for n in committed.values() if n > 1) + sum(1 for n in received.values() if n > 1)
+    early = sum(1 for o in offsets if o < 0)
+    print(f"errors: {len(errors)} {errors[:3]}")
+    print(
+        f"{args.robots} robots, {len(offsets)} proposals committed at their deadline in "
+        f"{wall:.1f} s (countdown {args.countdown} s); dialogs ended at a confirm act: "
+        f"{waits.get('confirmation', 0)}"
+    )
+    print(
+        f"baseline (wizard decision → robot, {len(baseline)} rounds): "
+        f"median {statistics.median(baseline):.1f} ms, p99 {percentile(baseline, 0.99):.1f} ms"
+    )
+    print(
+        f"deadline → robot: median {statistics.median(offsets):.1f} ms, "
+        f"max {max(offsets):.1f} ms, min {min(offsets):.1f} ms"
+    )
+    print(f"early: {early}; committed twice: {twice}; decision events {sum(committed.values())}")
+    print(f"p99 |arrival − deadline|: {percentile([abs(o) for o in offsets], 0.99):.1f} ms")
+
+
+if __name__ == "__main__":
+    main()
