@@ -183,8 +183,9 @@ export interface paths {
         head?: never;
         /**
          * Update Dialog
-         * @description Switch mode or β; the current turn keeps its decider, later turns use the new mode
-         *     (wizard).
+         * @description Switch mode or β; an undecided current turn is taken by the new mode at once
+         *     (autonomous: the policy's act runs; supervised: proposed with a deadline), decided
+         *     turns keep theirs (wizard).
          */
         patch: operations["updateDialog"];
         trace?: never;
@@ -223,6 +224,26 @@ export interface paths {
          * @description End a dialog now; ending an ended dialog changes nothing (robot, wizard).
          */
         post: operations["endDialog"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/dialogs/{dialog_id}/hold": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Hold Proposal
+         * @description supervised: stop the clock of the current turn's proposal until a decision (wizard).
+         */
+        post: operations["holdProposal"];
         delete?: never;
         options?: never;
         head?: never;
@@ -1241,8 +1262,24 @@ export interface components {
          * @description The wizard's (teacher's) choice for the current turn.
          */
         DecisionIn: {
+            /**
+             * Accept
+             * @description The wizard accepted the shown suggestion (provenance accept)
+             * @default false
+             */
+            accept?: boolean;
             /** Action */
             action: string;
+            /**
+             * Provenance
+             * @description Same as accept: true when "accept"
+             */
+            provenance?: ("wizard" | "accept") | null;
+            /**
+             * Reason
+             * @description Why, when the act overrides the suggestion
+             */
+            reason?: string | null;
             /** Speech Act */
             speech_act?: string | null;
             /** Turn */
@@ -1262,6 +1299,8 @@ export interface components {
             executed: boolean;
             /** Label */
             label: string;
+            /** Provenance */
+            provenance?: ("wizard" | "accept" | "deadline" | "policy" | "coin") | null;
             /**
              * Source
              * @enum {string}
@@ -1358,7 +1397,7 @@ export interface components {
              * @default wizard
              * @enum {string}
              */
-            mode?: "wizard" | "dagger" | "autonomous";
+            mode?: "wizard" | "dagger" | "autonomous" | "supervised";
             /**
              * Robot
              * @description The robot's name
@@ -1406,9 +1445,11 @@ export interface components {
              * Mode
              * @enum {string}
              */
-            mode: "wizard" | "dagger" | "autonomous";
+            mode: "wizard" | "dagger" | "autonomous" | "supervised";
             /** Model Version Id */
             model_version_id: number | null;
+            /** @description supervised: the current turn's proposal (not in lists) */
+            pending?: components["schemas"]["Pending"] | null;
             /** Robot */
             robot: string;
             /**
@@ -1466,9 +1507,11 @@ export interface components {
              * Mode
              * @enum {string}
              */
-            mode: "wizard" | "dagger" | "autonomous";
+            mode: "wizard" | "dagger" | "autonomous" | "supervised";
             /** Model Version Id */
             model_version_id: number | null;
+            /** @description supervised: the current turn's proposal (not in lists) */
+            pending?: components["schemas"]["Pending"] | null;
             /** Robot */
             robot: string;
             /**
@@ -1513,7 +1556,7 @@ export interface components {
              * Mode
              * @enum {string}
              */
-            mode: "wizard" | "dagger" | "autonomous";
+            mode: "wizard" | "dagger" | "autonomous" | "supervised";
             /** Model Version Id */
             model_version_id: number | null;
             /** Robot */
@@ -1546,7 +1589,7 @@ export interface components {
             /** Beta */
             beta?: number | null;
             /** Mode */
-            mode?: ("wizard" | "dagger" | "autonomous") | null;
+            mode?: ("wizard" | "dagger" | "autonomous" | "supervised") | null;
         };
         /** DomainInfo */
         DomainInfo: {
@@ -1623,6 +1666,14 @@ export interface components {
             status: string;
             /** Version */
             version: string;
+        };
+        /**
+         * HoldIn
+         * @description Stop the clock of the current turn's proposal until a wizard decides.
+         */
+        HoldIn: {
+            /** Turn */
+            turn: number;
         };
         /** ImportResult */
         ImportResult: {
@@ -1927,6 +1978,33 @@ export interface components {
             /** Variable */
             variable: string;
         };
+        /**
+         * Pending
+         * @description supervised: what the current, undecided turn waits for.
+         */
+        Pending: {
+            /**
+             * Action
+             * @description The proposed act (null: no policy yet)
+             */
+            action: string | null;
+            /** Confidence */
+            confidence: number | null;
+            /**
+             * Deadline
+             * @description When the proposal commits unless a wizard decides or holds first (null: it waits for a confirmation or for the wizard)
+             */
+            deadline: string | null;
+            /** Held */
+            held: boolean;
+            /** Turn */
+            turn: number;
+            /**
+             * Waiting For
+             * @enum {string}
+             */
+            waiting_for: "deadline" | "confirmation" | "wizard";
+        };
         /** PolicySummary */
         PolicySummary: {
             /** Classes */
@@ -2033,7 +2111,7 @@ export interface components {
              * Mode
              * @enum {string}
              */
-            mode: "wizard" | "dagger" | "autonomous";
+            mode: "wizard" | "dagger" | "autonomous" | "supervised";
             /** Model Version Id */
             model_version_id: number | null;
             /** Notes */
@@ -2089,6 +2167,11 @@ export interface components {
             label_by: string | null;
             /** Label Reason */
             label_reason: string | null;
+            /**
+             * Mode
+             * @description The dialog's mode when decided
+             */
+            mode?: string | null;
             /** Model Version Id */
             model_version_id: number | null;
             /** Observation */
@@ -2102,6 +2185,11 @@ export interface components {
              * Format: date-time
              */
             opened_at: string;
+            /**
+             * Provenance
+             * @description wizard | accept | deadline | policy | coin
+             */
+            provenance?: string | null;
             /** Source */
             source: ("wizard" | "policy") | null;
             /** Speech Act */
@@ -2386,6 +2474,11 @@ export interface components {
             decision_latency_ms: number | null;
             /** Excluded */
             excluded: boolean;
+            /**
+             * Held
+             * @default false
+             */
+            held?: boolean;
             /** Label */
             label: string | null;
             /** Label At */
@@ -2394,6 +2487,11 @@ export interface components {
             label_by: string | null;
             /** Label Reason */
             label_reason: string | null;
+            /**
+             * Mode
+             * @description The dialog's mode when decided
+             */
+            mode?: ("wizard" | "dagger" | "autonomous" | "supervised") | null;
             /** Model Version Id */
             model_version_id: number | null;
             /** Observation */
@@ -2407,6 +2505,13 @@ export interface components {
              * Format: date-time
              */
             opened_at: string;
+            /** Proposal Deadline */
+            proposal_deadline?: string | null;
+            /**
+             * Provenance
+             * @description Who decided the act
+             */
+            provenance?: ("wizard" | "accept" | "deadline" | "policy" | "coin") | null;
             /** Source */
             source: ("wizard" | "policy") | null;
             /** Speech Act */
@@ -3604,6 +3709,115 @@ export interface operations {
         requestBody?: {
             content: {
                 "application/json": components["schemas"]["DialogEndIn"] | null;
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["DialogOut"];
+                };
+            };
+            /** @description The body could not be parsed (not JSON, or not in the declared encoding) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description No credentials; or an unknown, revoked or ownerless bearer token (its owner disabled, deleted or moved to another role); or an ended session */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Authenticated, but this role or robot may not do this (or a cookie request without X-CSRF-Token) */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description What the path (or a query parameter) names does not exist */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Conflicts with the current state (e.g. not the current turn, the dialog has ended, the last admin) or with a concurrent change: fetch and retry */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description The body is larger than allowed (OZMIMIC_MAX_BODY_BYTES; imports: _IMPORT_MAX_BYTES) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description A value is invalid; `message` and `errors` name the field */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before retrying */
+                    "Retry-After": number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description The database cannot write (disk full or read-only); nothing was stored */
+            507: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    holdProposal: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                dialog_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["HoldIn"];
             };
         };
         responses: {
