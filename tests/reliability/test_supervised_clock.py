@@ -43,8 +43,8 @@ def _deadline(pending: dict[str, Any]) -> float:
 def test_a_server_killed_during_the_countdown_commits_at_the_deadline_once(
     live_server_factory: Any, backend: str
 ) -> None:
-    # Longer than a restart takes on a loaded machine: the commit is the restarted server's.
-    countdown = 25.0
+    # Longer than a restart takes on a quiet machine: the commit is the restarted server's.
+    countdown = 30.0
     server: LiveServer = live_server_factory(
         backend, OZMIMIC_SUPERVISED_COUNTDOWN_SECONDS=str(countdown)
     )
@@ -58,22 +58,25 @@ def test_a_server_killed_during_the_countdown_commits_at_the_deadline_once(
     deadline = _deadline(pending)
     server.kill()
     server.start()
-    assert time.time() < deadline, "the restart took longer than the countdown"
+    serving = time.time()
+    # On a loaded machine the restart may outlast the countdown: then the proposal is
+    # committed as soon as the server is back, still once and never before its deadline.
+    expected = max(deadline, serving)
     with _robot(server) as robot:
         url = f"{DIALOGS}/{dialog['id']}"
         act = None
-        while act is None and time.time() < deadline + 30:
+        while act is None and time.time() < expected + 30:
             polled = robot.get(f"{url}/next-action", params={"wait": 30})
             assert polled.status_code in (200, 204), polled.text
             act = polled.json() if polled.status_code == 200 else None
         arrived = time.time()
         assert act is not None and act["source"] == "policy"
         assert act["action"] == pending["action"]
-        assert deadline - 0.01 <= arrived < deadline + 2.0
+        assert deadline - 0.01 <= arrived < expected + 2.0
         turns = robot.get(url).json()["turns"]
     assert len(turns) == 1 and turns[0]["provenance"] == "deadline"
     decided = datetime.fromisoformat(turns[0]["decided_at"]).timestamp()
-    assert deadline <= decided < deadline + 1.0  # not early, and no second commit later
+    assert deadline <= decided < expected + 1.0  # not early, and no second commit later
     assert turns[0]["label"] is None
 
 
