@@ -144,6 +144,11 @@ ROUTES: dict[tuple[str, str], Entry] = {
         200,
         on_dialog("open_dialog", json={"mode": "dagger", "beta": 0.5}),
     ),
+    ("POST", "/api/v1/dialogs/{dialog_id}/hold"): Entry(
+        frozenset({"wizard", "admin"}),
+        200,
+        on_dialog("supervised_dialog", "/hold", json={"turn": 1}),
+    ),
     ("POST", "/api/v1/dialogs/{dialog_id}/end"): Entry(
         ROBOT_OR_WIZARD, 200, on_dialog("open_dialog", "/end", json={"reason": "test"}), owned=True
     ),

@@ -34,6 +34,13 @@ class World:
         created = self.http.post("/api/v1/dialogs", json={"robot": "robot-1"}, headers=robot)
         return int(self._ok(created)["id"])
 
+    def supervised_dialog(self) -> int:
+        """A supervised dialog of robot-1 whose turn 1 is current and undecided."""
+        robot = self._as(self.credentials.robot_token)
+        body = {"robot": "robot-1", "mode": "supervised"}
+        created = self.http.post("/api/v1/dialogs", json=body, headers=robot)
+        return int(self._ok(created)["id"])
+
     def decided_dialog(self) -> int:
         """A dialog of robot-1 whose turn 1 has its act (the robot may observe)."""
         dialog_id = self.open_dialog()
