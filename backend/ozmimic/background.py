@@ -4,8 +4,9 @@
 - the active-model watcher (switch to a new version within a second, announce it);
 - SQLite only: WAL checkpoints, off the requests' commits;
 - unless disabled (`serve --no-scheduler`): the retrain scheduler;
-- the supervised deadline worker (proposals commit at their stored deadline), in every
-  serving process and in the worker.
+- serving processes only: the supervised deadline worker (proposals commit at their
+  stored deadline). Not in `ozmimic worker`: it relays no events, so a commit there would
+  reach the consoles and the robots' long-polls only by their once-a-second re-check.
 """
 
 from __future__ import annotations
@@ -75,7 +76,8 @@ class BackgroundServices:
         if self._want_scheduler:
             self.scheduler = RetrainScheduler(settings, runtime.read_sessionmaker, self.executor)
             self.scheduler.start()
-        self.deadlines = DeadlineWorker(runtime).start()
+        if self._want_relay:
+            self.deadlines = DeadlineWorker(runtime).start()
         return self
 
     def _wake_waiters(self, event: LiveEvent) -> None:
@@ -100,9 +102,10 @@ class BackgroundServices:
 
 
 def run_worker(runtime: Runtime, stop: threading.Event) -> None:
-    """The retrain scheduler and the deadline worker (no HTTP) until ``stop`` is set."""
+    """The retrain scheduler alone (no HTTP) until ``stop`` is set; supervised deadlines
+    are the serving processes' (they relay the commit's events)."""
     services = BackgroundServices(runtime, scheduler=True, relay=False).start()
-    log.info("ozmimic worker running (retrain scheduler, supervised deadlines)")
+    log.info("ozmimic worker running (retrain scheduler only)")
     try:
         stop.wait()
     finally:
