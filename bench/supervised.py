@@ -148,9 +148,12 @@ def main() -> None:
     parser.add_argument("--baseline-rounds", type=int, default=30)
     args = parser.parse_args()
 
+    from tests.fixtures import live_server
     from tests.fixtures.database import sqlite_database
     from tests.fixtures.live_server import LiveServer
     from tests.fixtures.seeding import seed_accounts
+
+    live_server.START_TIMEOUT_SECONDS = 600.0  # a loaded shared machine starts slowly
 
     from ozmimic.client import RobotClient, WizardClient
 

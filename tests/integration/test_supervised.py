@@ -134,7 +134,7 @@ def test_a_wizards_decision_before_the_deadline_replaces_the_proposal(trained: T
         f"{url}/decisions", json={"turn": 1, "action": other, "reason": "visitor left"}
     )
     assert decided.status_code == 200, decided.text
-    assert decided.json()["executed"] is True and decided.json()["provenance"] == "wizard"
+    assert decided.json()["executed"] is True
     assert api.robot.get(f"{url}/next-action").json()["action"] == other
     time.sleep(COUNTDOWN + 0.5)  # past the deadline: nothing more happens
     turn = _detail(api, dialog["id"])["turns"][0]
@@ -152,7 +152,7 @@ def test_an_explicit_accept_is_a_label_with_provenance_accept(trained: Trained) 
     decided = api.wizard.post(
         f"{url}/decisions", json={"turn": 1, "action": proposed, "accept": True}
     )
-    assert decided.status_code == 200 and decided.json()["provenance"] == "accept"
+    assert decided.status_code == 200 and decided.json()["executed"] is True
     turn = _detail(api, dialog["id"])["turns"][0]
     assert turn["provenance"] == "accept" and turn["label"] == proposed
     assert turn["source"] == "wizard" and turn["mode"] == "supervised"
@@ -199,7 +199,8 @@ def test_a_confirm_act_waits_for_the_wizard(trained: Trained) -> None:
         confirmed = api.wizard.post(
             f"{url}/decisions", json={"turn": 1, "action": "present", "provenance": "accept"}
         )
-        assert confirmed.status_code == 200 and confirmed.json()["provenance"] == "accept"
+        assert confirmed.status_code == 200, confirmed.text
+        assert _detail(api, dialog["id"])["turns"][0]["provenance"] == "accept"
         assert api.robot.get(f"{url}/next-action").json()["action"] == "present"
         api.robot.post(f"{url}/end", json={})
 
@@ -219,7 +220,7 @@ def test_without_a_policy_a_supervised_dialog_waits_for_the_wizard(api: Api) -> 
     assert _detail(api, dialog["id"])["pending"]["waiting_for"] == "wizard"
     assert api.robot.get(f"{url}/next-action", params={"wait": 0.3}).status_code == 204
     decided = api.wizard.post(f"{url}/decisions", json={"turn": 1, "action": "present"})
-    assert decided.status_code == 200 and decided.json()["provenance"] == "wizard"
+    assert decided.status_code == 200 and decided.json()["executed"] is True
     turn = _detail(api, dialog["id"])["turns"][0]
     assert turn["mode"] == "supervised" and turn["provenance"] == "wizard"
     # PATCH to supervised without a policy is allowed too: it still waits for the wizard.

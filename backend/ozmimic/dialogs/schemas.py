@@ -201,7 +201,6 @@ class DecisionResult(BaseModel):
     executed: bool = Field(description="False when the policy's act ran and this is a label")
     source: Source
     label: str
-    provenance: ProvenanceName | None = None
 
 
 class LabelIn(BaseModel):

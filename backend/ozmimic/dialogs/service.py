@@ -365,7 +365,6 @@ class DialogService:
             executed=step.executed,
             source=step.turn.source or "wizard",
             label=body.action,
-            provenance=None if step.decision is None else step.decision.provenance.value,
         )
         request.remember(self.session, 200, result.model_dump(mode="json"))
         self._emit(dialog.id, dialog.robot, step.effects)

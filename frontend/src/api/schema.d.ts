@@ -1299,8 +1299,6 @@ export interface components {
             executed: boolean;
             /** Label */
             label: string;
-            /** Provenance */
-            provenance?: ("wizard" | "accept" | "deadline" | "policy" | "coin") | null;
             /**
              * Source
              * @enum {string}
