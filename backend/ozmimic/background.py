@@ -3,7 +3,8 @@
 - PostgreSQL only: the LISTEN/NOTIFY relay, so SSE clients of every replica get all events;
 - the active-model watcher (switch to a new version within a second, announce it);
 - SQLite only: WAL checkpoints, off the requests' commits;
-- unless disabled (`serve --no-scheduler`): the retrain scheduler.
+- unless disabled (`serve --no-scheduler`): the retrain scheduler;
+- the stale-dialog scan (`dialogs.activity`): robots silent too long, announced once.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import threading
 
 from ozmimic.db.checkpoint import WalCheckpointer
 from ozmimic.db.engine import is_sqlite
+from ozmimic.dialogs.activity import StaleDialogScanner
 from ozmimic.events.bus import LiveEvent
 from ozmimic.events.relay import PostgresEventRelay
 from ozmimic.models_registry.watcher import ActiveModelWatcher
@@ -44,6 +46,7 @@ class BackgroundServices:
         self.watcher: ActiveModelWatcher | None = None
         self.scheduler: RetrainScheduler | None = None
         self.checkpointer: WalCheckpointer | None = None
+        self.stale_scanner: StaleDialogScanner | None = None
         # Also serves API/CLI-requested retrains; its retrain process starts on first use.
         self.executor = build_executor(runtime)
         self._want_scheduler = scheduler
@@ -68,6 +71,9 @@ class BackgroundServices:
             settings.active_model_poll_seconds,
         )
         self.watcher.start()
+        if self._want_relay:
+            # Serving processes only: the event reaches consoles through this process's bus.
+            self.stale_scanner = StaleDialogScanner(runtime).start()
         if self._want_scheduler:
             self.scheduler = RetrainScheduler(settings, runtime.read_sessionmaker, self.executor)
             self.scheduler.start()
@@ -79,6 +85,8 @@ class BackgroundServices:
             self.runtime.waiters.notify(event.dialog_id)
 
     def stop(self) -> None:
+        if self.stale_scanner is not None:
+            self.stale_scanner.stop()
         if self.scheduler is not None:
             self.scheduler.shutdown()
         self.executor.shutdown()

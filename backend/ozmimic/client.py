@@ -203,11 +203,16 @@ class RobotClient(OzmimicClient):
         attention: bool | float | None = None,
         o_more: str | dict[str, float] | None = None,
         o_quest: str | dict[str, float] | None = None,
+        transcript: str | None = None,
     ) -> ObservationResult:
+        """Report o_t; ``transcript`` (what the recogniser heard, as text) is shown to the
+        wizard and exported, never used as evidence."""
         observed = stored_observation(
             user_act=user_act, attention=attention, o_more=o_more, o_quest=o_quest
         )
         body = wire_observation(turn, observed)
+        if transcript is not None:
+            body["transcript"] = transcript
         response = self.request(
             "POST", f"/api/v1/dialogs/{dialog_id}/observations", json=body, idempotent=True
         )

@@ -120,6 +120,10 @@ ROUTES: dict[tuple[str, str], Entry] = {
     ("GET", "/api/v1/dialogs/{dialog_id}"): Entry(
         READERS, 200, on_dialog("open_dialog"), owned=True
     ),
+    # The label queue: the people who label (robots never do).
+    ("GET", "/api/v1/dialogs/unlabeled"): Entry(
+        frozenset({"wizard", "researcher", "admin"}), 200, fixed("/api/v1/dialogs/unlabeled")
+    ),
     ("GET", "/api/v1/dialogs/{dialog_id}/next-action"): Entry(
         ROBOT_OR_WIZARD, 200, on_dialog("decided_dialog", "/next-action"), owned=True
     ),

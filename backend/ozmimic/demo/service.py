@@ -5,7 +5,7 @@ from __future__ import annotations
 import secrets
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -35,9 +35,37 @@ MAX_RUNNING_VISITORS = 8
 UNAUTHORISED_RETRY_SECONDS = 10.0
 
 
+# What a demo visitor "says" for each user act (the transcript the console shows).
+SENTENCES = {
+    "affirm": "Yes, please.",
+    "negate": "No, thanks.",
+    "request_more": "Tell me more about it!",
+    "request_stop": "I think I have seen enough.",
+    "ask_on-topic": "How old is it?",
+    "ask_off-topic": "Where is the cafeteria?",
+    "silence": "",
+}
+# The exhibits a demo robot stands beside (the dialog's `exhibit`).
+EXHIBITS = ("the blue whale skeleton", "the Egyptian mummy", "the moon rock", "the T. rex skull")
+
+
+def transcript_of(evidence: Evidence) -> str | None:
+    """What the recogniser heard: the sentence of its best user act hypothesis."""
+    heard = evidence.user_act
+    if isinstance(heard, Mapping):
+        heard = max(heard, key=lambda act: heard[act]) if heard else None
+    if heard is None:
+        return None
+    return SENTENCES.get(str(heard), f"({heard})") or None  # silence: nothing heard
+
+
 def observation_body(turn: int, evidence: Evidence) -> dict[str, Any]:
-    """An `Evidence` as the robot contract's observation JSON."""
-    return wire_observation(turn, stored_of_evidence(evidence))
+    """An `Evidence` as the robot contract's observation JSON, with its transcript."""
+    body = wire_observation(turn, stored_of_evidence(evidence))
+    transcript = transcript_of(evidence)
+    if transcript is not None:
+        body["transcript"] = transcript
+    return body
 
 
 @dataclass
@@ -95,6 +123,7 @@ class DemoRobot:
         body: dict[str, Any] = {
             "robot": self.robot,
             "mode": self.request.mode,
+            "exhibit": EXHIBITS[sum(map(ord, self.id)) % len(EXHIBITS)],
             "metadata": {
                 "demo": True,
                 "user_type": self.request.user_type,

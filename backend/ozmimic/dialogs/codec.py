@@ -4,7 +4,9 @@
   [{"act": "affirm", "p": 0.7}, …], "attention": true | 0.8, "o_more": "v" | {"v": p},
   "o_quest": …}``, every field but ``turn`` optional;
 - **stored**: ``Turn.observation``, the wire form without ``turn`` and without absent
-  fields. ``{}`` is an observation of nothing (nothing heard, nothing seen): valid, and
+  fields, plus the context fields (``transcript``: what the recogniser heard, as text),
+  which are shown to people and exported but are never evidence. ``{}`` is an observation
+  of nothing (nothing heard, nothing seen): valid, and
   decoded as the empty ``Evidence``. Only ``None`` (a turn not observed yet) is missing;
 - **evidence**: ``ozmimic.belief.Evidence``, the filter's input (an n-best list as
   ``{act: p}``);
@@ -26,6 +28,7 @@ if TYPE_CHECKING:
     from ozmimic.domain import Domain
 
 __all__ = [
+    "CONTEXT_FIELDS",
     "OBSERVATION_FIELDS",
     "CellError",
     "check_evidence",
@@ -40,6 +43,9 @@ __all__ = [
 ]
 
 OBSERVATION_FIELDS = ("user_act", "attention", "o_more", "o_quest")
+# Stored with the observation for the people who read it (console, review, exports); the
+# belief filter never sees them: evidence is built from OBSERVATION_FIELDS only.
+CONTEXT_FIELDS = ("transcript",)
 _TRUE, _FALSE = frozenset({"true", "1", "yes"}), frozenset({"false", "0", "no"})
 
 
@@ -84,7 +90,8 @@ def wire_observation(turn: int, stored: Mapping[str, Any]) -> dict[str, Any]:
 
 def stored_of_wire(wire: Mapping[str, Any]) -> dict[str, Any]:
     """A (validated) wire body, JSON-dumped, as stored: no ``turn``, no absent field."""
-    return {name: wire[name] for name in OBSERVATION_FIELDS if wire.get(name) is not None}
+    names = (*OBSERVATION_FIELDS, *CONTEXT_FIELDS)
+    return {name: wire[name] for name in names if wire.get(name) is not None}
 
 
 def evidence_fields(stored: Mapping[str, Any] | None) -> dict[str, Any]:

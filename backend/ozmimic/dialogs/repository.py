@@ -4,10 +4,22 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, fields
+from datetime import datetime
 from typing import Any, cast
 
-from sqlalchemy import Connection, Table, and_, bindparam, insert, null, select, update
-from sqlalchemy.orm import Session
+from sqlalchemy import (
+    Connection,
+    Table,
+    and_,
+    bindparam,
+    func,
+    insert,
+    null,
+    or_,
+    select,
+    update,
+)
+from sqlalchemy.orm import Session, aliased
 
 from ozmimic.db.base import aware, utcnow
 from ozmimic.dialogs.engine import DialogState, TurnState
@@ -131,6 +143,37 @@ def _turn_update_statement(names: frozenset[str], nulls: frozenset[str]) -> Any:
 
 _INSERT_KEY = insert(_KEYS)
 
+# The robot was heard from: a poll's touch (an observation writes it with its advance).
+_TOUCH_ACTIVITY = (
+    update(_DIALOGS)
+    .where(_DIALOGS.c.id == bindparam("dialog_id"), _DIALOGS.c.status == "open")
+    .values(last_activity_at=bindparam("activity_at"), stale_at=null())
+)
+# Compare-and-set: only one process (and one scan) announces a dialog as stale.
+_MARK_STALE = (
+    update(_DIALOGS)
+    .where(_DIALOGS.c.id == bindparam("dialog_id"), _DIALOGS.c.stale_at.is_(None))
+    .values(stale_at=bindparam("marked_at"))
+)
+
+
+@dataclass(frozen=True, slots=True)
+class StaleDialog:
+    id: int
+    robot: str
+    current_turn: int
+    last_activity_at: datetime
+
+
+@dataclass(frozen=True, slots=True)
+class UnlabeledRow:
+    """A policy turn without a label, its dialog's robot and status, and b_{turn-1}."""
+
+    turn: Turn
+    robot: str
+    dialog_status: str
+    previous_marginals: dict[str, Any] | None
+
 
 _CORE_CONNECTION = "ozmimic_core_connection"
 
@@ -245,6 +288,63 @@ class DialogRepository:
         if status is not None:
             query = query.where(Dialog.status == status)
         return list(self.session.scalars(query))
+
+    # ---- lifecycle: activity, stale dialogs, the label queue ---------------------------------
+    def touch_activity(self, dialog_id: int, at: datetime) -> None:
+        """The robot was heard from ``at`` (an open dialog only): it is not stale."""
+        self._core().execute(_TOUCH_ACTIVITY, {"dialog_id": dialog_id, "activity_at": at})
+
+    def mark_stale(
+        self, silent_since: datetime, at: datetime, limit: int = 100
+    ) -> list[StaleDialog]:
+        """Open dialogs silent since before ``silent_since`` and not announced yet, marked
+        ``stale_at = at`` (each by exactly one caller)."""
+        heard = func.coalesce(_DIALOGS.c.last_activity_at, _DIALOGS.c.created_at)
+        query = (
+            select(_DIALOGS.c.id, _DIALOGS.c.robot, _DIALOGS.c.current_turn, heard)
+            .where(
+                _DIALOGS.c.status == "open",
+                _DIALOGS.c.stale_at.is_(None),
+                heard < silent_since,
+            )
+            .order_by(_DIALOGS.c.id)
+            .limit(limit)
+        )
+        connection = self._core()
+        marked = []
+        for dialog_id, robot, turn, last in connection.execute(query).all():
+            result = connection.execute(_MARK_STALE, {"dialog_id": dialog_id, "marked_at": at})
+            if result.rowcount:
+                marked.append(StaleDialog(dialog_id, robot, turn, aware(last)))
+        return marked
+
+    def unlabeled_policy_turns(
+        self, dialog_id: int | None, ended_since: datetime, limit: int
+    ) -> list[UnlabeledRow]:
+        """Turns the policy decided that carry no label (nor an exclusion), of open dialogs
+        and of dialogs ended since ``ended_since``, oldest first."""
+        previous = aliased(Turn)
+        query = (
+            select(Turn, Dialog.robot, Dialog.status, previous.marginals)
+            .join(Dialog, Dialog.id == Turn.dialog_id)
+            .outerjoin(
+                previous,
+                and_(previous.dialog_id == Turn.dialog_id, previous.turn == Turn.turn - 1),
+            )
+            .where(
+                Turn.source == "policy",
+                Turn.act.is_not(None),
+                Turn.label.is_(None),
+                Turn.excluded.is_(False),
+                Dialog.excluded.is_(False),
+                or_(Dialog.status == "open", Dialog.ended_at >= ended_since),
+            )
+            .order_by(Turn.dialog_id, Turn.turn)
+            .limit(limit)
+        )
+        if dialog_id is not None:
+            query = query.where(Turn.dialog_id == dialog_id)
+        return [UnlabeledRow(*row) for row in self.session.execute(query).all()]
 
     def last_ended(self, limit: int) -> list[Dialog]:
         # A dialog a reviewer excluded is left out of training altogether (EM and policy).

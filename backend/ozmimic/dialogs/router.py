@@ -17,6 +17,7 @@ from ozmimic.db.session import (
     queued_writer,
     run_short_read,
 )
+from ozmimic.dialogs.activity import POLL_ACTIVITY
 from ozmimic.dialogs.idempotency import IdempotentRequest, check_key
 from ozmimic.dialogs.schemas import (
     DecisionIn,
@@ -31,6 +32,7 @@ from ozmimic.dialogs.schemas import (
     ObservationIn,
     ObservationResult,
     TurnOut,
+    UnlabeledTurn,
 )
 from ozmimic.dialogs.service import DialogService
 from ozmimic.runtime import Runtime, RuntimeDep
@@ -99,6 +101,21 @@ def list_dialogs(
     return DialogService(session, runtime, principal).list(robot, status_filter, limit, offset)
 
 
+@router.get("/unlabeled", operation_id="listUnlabeledTurns", response_model=list[UnlabeledTurn])
+def list_unlabeled_turns(
+    principal: Labeller,
+    session: ReadSessionDep,
+    runtime: RuntimeDep,
+    dialog_id: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 200,
+) -> list[UnlabeledTurn]:
+    """The label queue: turns the policy decided (dagger β coin, autonomous) that nobody has
+    labelled yet, of open dialogs and of dialogs ended in the last 24 h, oldest first, with
+    the belief the policy decided from. Label them with `PUT …/turns/{turn}/label`; the next
+    retrain reads the label (wizard, researcher)."""
+    return DialogService(session, runtime, principal).unlabeled(dialog_id, limit)
+
+
 @router.get("/{dialog_id}", operation_id="getDialog", response_model=DialogDetail)
 def get_dialog(
     dialog_id: DialogId, principal: Reader, session: ReadSessionDep, runtime: RuntimeDep
@@ -127,6 +144,8 @@ async def get_next_action(
     """The act to execute for the current turn; 204 while undecided (long-polls `wait` s)."""
     loop = asyncio.get_running_loop()
     deadline = loop.time() + min(wait, runtime.settings.max_wait_seconds)
+    if principal.role == "robot":
+        POLL_ACTIVITY.heard(runtime, dialog_id)  # throttled, written off this request
     while True:
         future = runtime.waiters.register(dialog_id)
         try:

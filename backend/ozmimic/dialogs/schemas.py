@@ -70,6 +70,13 @@ class DialogOut(BaseModel):
     created_at: datetime
     ended_at: datetime | None
     end_reason: str | None
+    last_activity_at: datetime | None = Field(
+        default=None, description="The robot's last request on this dialog (or its opening)"
+    )
+    stale: bool = Field(
+        default=False,
+        description="Open, and its robot silent for longer than OZMIMIC_STALE_AFTER_SECONDS",
+    )
 
 
 class NextAction(BaseModel):
@@ -106,6 +113,11 @@ class ObservationIn(BaseModel):
     )
     o_more: str | dict[str, float] | None = None
     o_quest: str | dict[str, float] | None = None
+    transcript: str | None = Field(
+        default=None,
+        max_length=1000,
+        description="What the recogniser heard, as text: shown and exported, never evidence",
+    )
 
     @field_validator("user_act")
     @classmethod
@@ -207,3 +219,21 @@ class TurnOut(BaseModel):
 
 class DialogDetail(DialogOut):
     turns: list[TurnOut]
+
+
+class UnlabeledTurn(BaseModel):
+    """A turn the policy decided (dagger β coin, autonomous) that nobody has labelled yet."""
+
+    dialog_id: int
+    robot: str
+    dialog_status: Literal["open", "ended"]
+    turn: int
+    act: str
+    speech_act: str | None
+    confidence: float | None
+    decided_by: str | None
+    decided_at: datetime | None
+    suggestion: Suggestion | None
+    belief: Marginals | None = Field(
+        description="Marginals of b_{turn-1}, the belief the policy decided from (null: b_0)"
+    )

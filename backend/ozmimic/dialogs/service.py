@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import secrets
 from collections.abc import Iterable, Mapping
+from datetime import datetime, timedelta
 from typing import Any
 
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from ozmimic.auth.principal import Principal
-from ozmimic.db.base import utcnow
+from ozmimic.db.base import aware, utcnow
 from ozmimic.db.session import on_commit
 from ozmimic.dialogs import engine
 from ozmimic.dialogs.codec import check_evidence, evidence_of, stored_of_wire
@@ -44,6 +45,7 @@ from ozmimic.dialogs.schemas import (
     ObservationIn,
     ObservationResult,
     TurnOut,
+    UnlabeledTurn,
 )
 from ozmimic.errors import Conflict, Forbidden, NotFound
 from ozmimic.models import Dialog, Turn
@@ -91,6 +93,18 @@ def dialog_out(dialog: Dialog | Mapping[str, Any], suggestion: dict[str, Any] | 
         ended_at=columns.get("ended_at"),
         end_reason=columns.get("end_reason"),
     )
+
+
+# The label queue shows the policy turns of open dialogs and of those ended this recently.
+UNLABELED_RECENT = timedelta(hours=24)
+
+
+def is_stale(dialog: Dialog, stale_after_seconds: float, now: datetime) -> bool:
+    """Open, and its robot silent for longer than ``stale_after_seconds`` (0: never)."""
+    if dialog.status != "open" or stale_after_seconds <= 0:
+        return False
+    heard = dialog.last_activity_at or dialog.created_at
+    return (now - aware(heard)).total_seconds() > stale_after_seconds
 
 
 def turn_out(turn: Turn) -> TurnOut:
@@ -248,7 +262,9 @@ class DialogService:
             utcnow(),
         )
         self.dialogs.update_turn(step.turn_id, step.turn_values)
-        if not self.dialogs.advance(dialog.id, body.turn, step.dialog_values):
+        # The robot was heard from: in the advance's own write, not a statement of its own.
+        advance = {**step.dialog_values, "last_activity_at": utcnow(), "stale_at": None}
+        if not self.dialogs.advance(dialog.id, body.turn, advance):
             raise Conflict(
                 f"turn {body.turn} was observed concurrently; fetch the dialog and retry",
                 field="turn",
@@ -377,9 +393,38 @@ class DialogService:
         turns = self.dialogs.turns(dialog.id)
         current = next((t for t in turns if t.turn == dialog.current_turn), None)
         return DialogDetail(
-            **dialog_out(dialog, current.suggestion if current is not None else None).model_dump(),
+            **self._with_lifecycle(
+                dialog_out(dialog, current.suggestion if current is not None else None), dialog
+            ).model_dump(),
             turns=[turn_out(t) for t in turns],
         )
+
+    def _with_lifecycle(self, out: DialogOut, dialog: Dialog) -> DialogOut:
+        out.last_activity_at = dialog.last_activity_at or dialog.created_at
+        out.stale = is_stale(dialog, self.runtime.settings.stale_after_seconds, utcnow())
+        return out
+
+    def unlabeled(self, dialog_id: int | None, limit: int) -> list[UnlabeledTurn]:
+        """The label queue: policy turns nobody has labelled yet, oldest first."""
+        if dialog_id is not None:
+            self._load(dialog_id)
+        rows = self.dialogs.unlabeled_policy_turns(dialog_id, utcnow() - UNLABELED_RECENT, limit)
+        return [
+            UnlabeledTurn(
+                dialog_id=row.turn.dialog_id,
+                robot=row.robot,
+                dialog_status=row.dialog_status,
+                turn=row.turn.turn,
+                act=row.turn.act or "",
+                speech_act=row.turn.speech_act,
+                confidence=row.turn.confidence,
+                decided_by=row.turn.decided_by,
+                decided_at=row.turn.decided_at,
+                suggestion=row.turn.suggestion,
+                belief=row.previous_marginals,
+            )
+            for row in rows
+        ]
 
     def list(
         self, robot: str | None, status: str | None, limit: int, offset: int
@@ -387,4 +432,4 @@ class DialogService:
         if self.principal.role == "robot":
             robot = self.principal.robot
         dialogs = self.dialogs.search(robot, status, limit, offset)
-        return [dialog_out(d, None) for d in dialogs]
+        return [self._with_lifecycle(dialog_out(d, None), d) for d in dialogs]

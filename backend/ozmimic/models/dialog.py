@@ -36,6 +36,8 @@ class Dialog(Base):
     last_activity_at: Mapped[datetime | None] = mapped_column(
         DateTime(timezone=True), nullable=True
     )
+    # When the stale scan announced it (dialog.stale); cleared by the robot's next request.
+    stale_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
     end_reason: Mapped[str | None] = mapped_column(String(32), nullable=True)
     # Set in the research workbench: retraining leaves the whole dialog out (EM and policy).
     excluded: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
