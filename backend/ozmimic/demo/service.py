@@ -51,9 +51,12 @@ EXHIBITS = ("the blue whale skeleton", "the Egyptian mummy", "the moon rock", "t
 
 def transcript_of(evidence: Evidence) -> str | None:
     """What the recogniser heard: the sentence of its best user act hypothesis."""
-    heard = evidence.user_act
-    if isinstance(heard, Mapping):
-        heard = max(heard, key=lambda act: heard[act]) if heard else None
+    hypotheses = evidence.user_act
+    heard: str | None
+    if isinstance(hypotheses, Mapping):
+        heard = max(hypotheses, key=hypotheses.__getitem__) if hypotheses else None
+    else:
+        heard = hypotheses
     if heard is None:
         return None
     return SENTENCES.get(str(heard), f"({heard})") or None  # silence: nothing heard
