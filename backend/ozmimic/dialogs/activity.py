@@ -32,16 +32,18 @@ class PollActivity:
 
     def __init__(self, every_seconds: float = POLL_TOUCH_SECONDS) -> None:
         self.every_seconds = every_seconds
-        self._touched: dict[int, float] = {}
+        # By database and dialog: one process may serve several apps (tests do).
+        self._touched: dict[tuple[str, int], float] = {}
         self._lock = threading.Lock()
         self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ozmimic-activity")
 
     def heard(self, runtime: Runtime, dialog_id: int) -> None:
         now = time.monotonic()
+        key = (runtime.settings.database_url, dialog_id)
         with self._lock:
-            if now - self._touched.get(dialog_id, -self.every_seconds) < self.every_seconds:
+            if now - self._touched.get(key, -self.every_seconds) < self.every_seconds:
                 return
-            self._touched[dialog_id] = now
+            self._touched[key] = now
             if len(self._touched) > 10_000:  # forget dialogs long gone
                 cutoff = now - 10 * self.every_seconds
                 self._touched = {k: v for k, v in self._touched.items() if v > cutoff}
