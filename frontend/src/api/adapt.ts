@@ -12,6 +12,7 @@ import type {
   Source,
   SuggestionView,
   TurnView,
+  UnlabeledTurnView,
 } from "../state/types";
 
 type Schemas = components["schemas"];
@@ -20,6 +21,18 @@ export type WireDialogDetail = Schemas["DialogDetail"];
 export type WireTurn = Schemas["TurnOut"];
 export type WireSuggestion = Schemas["Suggestion"];
 export type WireDomain = Schemas["DomainInfo"];
+export type WireUnlabeledTurn = Schemas["UnlabeledTurn"];
+
+export function adaptUnlabeled(t: WireUnlabeledTurn): UnlabeledTurnView {
+  return {
+    dialogId: String(t.dialog_id),
+    robot: t.robot,
+    turn: t.turn,
+    action: t.act,
+    confidence: t.confidence ?? null,
+    belief: (t.belief ?? null) as Belief | null,
+  };
+}
 
 export function adaptSuggestion(s: WireSuggestion | null | undefined): SuggestionView | null {
   if (!s) return null;
@@ -43,9 +56,11 @@ export function adaptObservation(raw: Record<string, unknown> | null | undefined
       .filter((x): x is RankedAct => x !== null);
   }
   const attention = raw["attention"];
+  const transcript = raw["transcript"];
   return {
     userActs,
     attention: typeof attention === "boolean" ? (attention ? 1 : 0) : asNumber(attention),
+    ...(typeof transcript === "string" ? { transcript } : {}),
   };
 }
 
@@ -75,11 +90,21 @@ export function adaptDialog(d: WireDialogDetail): DialogView {
     suggestion: adaptSuggestion(d.suggestion),
     turns: d.turns.map(adaptTurn),
     done: d.status === "ended",
+    exhibit: d.exhibit ?? null,
+    stale: d.stale === true,
+    demo: (d.metadata as Record<string, unknown> | undefined)?.["demo"] === true,
   };
 }
 
 export function adaptSummary(d: WireDialog): DialogSummary {
-  return { id: String(d.id), robot: d.robot, mode: d.mode as Mode, turn: d.turn, done: d.status === "ended" };
+  return {
+    id: String(d.id),
+    robot: d.robot,
+    mode: d.mode as Mode,
+    turn: d.turn,
+    done: d.status === "ended",
+    stale: d.stale === true,
+  };
 }
 
 export function adaptDomain(d: WireDomain): DomainView {
@@ -135,6 +160,8 @@ export function adaptEvent(raw: unknown): ConsoleEvent | null {
     }
     case "dialog.ended":
       return { type: "dialog.ended", dialogId };
+    case "dialog.stale":
+      return { type: "dialog.stale", dialogId };
     case "decision":
       return {
         type: "decision",

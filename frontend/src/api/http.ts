@@ -4,7 +4,7 @@
  */
 import createClient, { type Middleware } from "openapi-fetch";
 import type { paths } from "./schema";
-import { adaptDialog, adaptDomain, adaptSummary } from "./adapt";
+import { adaptDialog, adaptDomain, adaptSummary, adaptUnlabeled } from "./adapt";
 import { ApiError, type ConsoleApi, type DemoUserType, type DemoVisitor, type Me } from "./api";
 import type { QueuedDecision, SendOutcome } from "../state/outbox";
 import type { Mode } from "../state/types";
@@ -123,6 +123,32 @@ export function createHttpApi(baseUrl = ""): ConsoleApi {
       });
       if (response.status === 405) throw new ApiError(405, "this server cannot switch a dialog's mode yet");
       if (!response.ok) throw new ApiError(response.status, messageOf(await response.json().catch(() => null), response.status));
+    },
+
+    async unlabeledTurns(dialogId) {
+      const { data, error, response } = await client.GET("/api/v1/dialogs/unlabeled", {
+        params: { query: { dialog_id: Number(dialogId) } },
+      });
+      if (!data) fail(error, response);
+      return data.map(adaptUnlabeled);
+    },
+
+    async endDialog(dialogId, reason) {
+      const { error, response } = await client.POST("/api/v1/dialogs/{dialog_id}/end", {
+        params: { path: { dialog_id: Number(dialogId) } },
+        body: { reason },
+      });
+      if (!response.ok) fail(error, response);
+    },
+
+    async stopDemoOf(dialogId) {
+      const { data, error, response } = await client.GET("/api/v1/demo/visitors");
+      if (!data) fail(error, response);
+      const demo = data.find((d) => String(d.dialog_id) === dialogId && (d.status === "running" || d.status === "starting"));
+      if (!demo) return false;
+      const stopped = await client.DELETE("/api/v1/demo/visitors/{demo_id}", { params: { path: { demo_id: demo.id } } });
+      if (!stopped.response.ok) fail(stopped.error, stopped.response);
+      return true;
     },
 
     async startDemoVisitor(userType: DemoUserType): Promise<DemoVisitor> {

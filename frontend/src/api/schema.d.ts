@@ -164,6 +164,29 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/dialogs/unlabeled": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Unlabeled Turns
+         * @description The label queue: turns the policy decided (dagger β coin, autonomous) that nobody has
+         *     labelled yet, of open dialogs and of dialogs ended in the last 24 h, oldest first, with
+         *     the belief the policy decided from. Label them with `PUT …/turns/{turn}/label`; the next
+         *     retrain reads the label (wizard, researcher).
+         */
+        get: operations["listUnlabeledTurns"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/dialogs/{dialog_id}": {
         parameters: {
             query?: never;
@@ -1398,6 +1421,11 @@ export interface components {
             exhibit: string | null;
             /** Id */
             id: number;
+            /**
+             * Last Activity At
+             * @description The robot's last request on this dialog (or its opening)
+             */
+            last_activity_at?: string | null;
             /** Metadata */
             metadata: {
                 [key: string]: unknown;
@@ -1411,6 +1439,12 @@ export interface components {
             model_version_id: number | null;
             /** Robot */
             robot: string;
+            /**
+             * Stale
+             * @description Open, and its robot silent for longer than OZMIMIC_STALE_AFTER_SECONDS
+             * @default false
+             */
+            stale?: boolean;
             /**
              * Status
              * @enum {string}
@@ -1458,6 +1492,11 @@ export interface components {
             exhibit: string | null;
             /** Id */
             id: number;
+            /**
+             * Last Activity At
+             * @description The robot's last request on this dialog (or its opening)
+             */
+            last_activity_at?: string | null;
             /** Metadata */
             metadata: {
                 [key: string]: unknown;
@@ -1471,6 +1510,12 @@ export interface components {
             model_version_id: number | null;
             /** Robot */
             robot: string;
+            /**
+             * Stale
+             * @description Open, and its robot silent for longer than OZMIMIC_STALE_AFTER_SECONDS
+             * @default false
+             */
+            stale?: boolean;
             /**
              * Status
              * @enum {string}
@@ -1855,6 +1900,11 @@ export interface components {
             o_quest?: string | {
                 [key: string]: number;
             } | null;
+            /**
+             * Transcript
+             * @description What the recogniser heard, as text: shown and exported, never evidence
+             */
+            transcript?: string | null;
             /** Turn */
             turn: number;
             /**
@@ -2416,6 +2466,43 @@ export interface components {
             summary_act: number | null;
             /** Teacher Turn */
             teacher_turn: boolean | null;
+            /** Turn */
+            turn: number;
+        };
+        /**
+         * UnlabeledTurn
+         * @description A turn the policy decided (dagger β coin, autonomous) that nobody has labelled yet.
+         */
+        UnlabeledTurn: {
+            /** Act */
+            act: string;
+            /**
+             * Belief
+             * @description Marginals of b_{turn-1}, the belief the policy decided from (null: b_0)
+             */
+            belief: {
+                [key: string]: {
+                    [key: string]: number;
+                };
+            } | null;
+            /** Confidence */
+            confidence: number | null;
+            /** Decided At */
+            decided_at: string | null;
+            /** Decided By */
+            decided_by: string | null;
+            /** Dialog Id */
+            dialog_id: number;
+            /**
+             * Dialog Status
+             * @enum {string}
+             */
+            dialog_status: "open" | "ended";
+            /** Robot */
+            robot: string;
+            /** Speech Act */
+            speech_act: string | null;
+            suggestion: components["schemas"]["Suggestion"] | null;
             /** Turn */
             turn: number;
         };
@@ -3294,6 +3381,67 @@ export interface operations {
             /** @description The database cannot write (disk full or read-only); nothing was stored */
             507: {
                 headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    listUnlabeledTurns: {
+        parameters: {
+            query?: {
+                dialog_id?: number | null;
+                limit?: number;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["UnlabeledTurn"][];
+                };
+            };
+            /** @description No credentials; or an unknown, revoked or ownerless bearer token (its owner disabled, deleted or moved to another role); or an ended session */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Authenticated, but this role or robot may not do this (or a cookie request without X-CSRF-Token) */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description A value is invalid; `message` and `errors` name the field */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before retrying */
+                    "Retry-After": number;
                     [name: string]: unknown;
                 };
                 content: {

@@ -5,7 +5,7 @@ import { LiveStream, type ConnectionState } from "../api/live";
 import { canDecide, dialogReducer, initialDialogState } from "../state/dialogState";
 import { DecisionOutbox, newIdempotencyKey } from "../state/outbox";
 import { assignShortcuts } from "../state/panel";
-import type { Belief, DialogSummary, DomainView, Mode, PanelButtonView } from "../state/types";
+import type { Belief, DialogSummary, DomainView, Mode, PanelButtonView, UnlabeledTurnView } from "../state/types";
 import { DemoVisitorLauncher, DialogList } from "./DialogList";
 import { DialogConsole } from "./DialogConsole";
 import { LoginForm } from "./LoginForm";
@@ -71,6 +71,7 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
   const [queued, setQueued] = useState(0);
   const [notice, setNotice] = useState<string | null>(null);
   const [initialBelief, setInitialBelief] = useState<Belief | null>(null);
+  const [queue, setQueue] = useState<UnlabeledTurnView[]>([]);
   const stateRef = useRef(state);
   stateRef.current = state;
   const selectedRef = useRef(selected);
@@ -85,9 +86,25 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
     api.listDialogs().then(setDialogs, () => undefined);
   }, [api]);
 
+  // The "to label" queue of the watched dialog; refreshed a moment after its turns change.
+  const queueTimer = useRef<ReturnType<typeof setTimeout> | null>(null);
+  const loadQueue = useCallback(() => {
+    if (queueTimer.current) return;
+    queueTimer.current = setTimeout(() => {
+      queueTimer.current = null;
+      const id = selectedRef.current;
+      if (!id) return setQueue([]);
+      api.unlabeledTurns(id).then(
+        (items) => selectedRef.current === id && setQueue(items),
+        () => undefined,
+      );
+    }, 150);
+  }, [api]);
+
   const loadSelected = useCallback(() => {
     const id = selectedRef.current;
     if (!id) return;
+    loadQueue();
     api.getDialog(id).then(
       (dialog) => {
         if (selectedRef.current !== id) return;
@@ -96,7 +113,7 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
       },
       (err: unknown) => setNotice(err instanceof Error ? err.message : String(err)),
     );
-  }, [api]);
+  }, [api, loadQueue]);
 
   useEffect(() => {
     api.domain().then((d) => setDomain(assignShortcuts(d)), (err: unknown) => setNotice(String(err)));
@@ -138,9 +155,20 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
       onEvent: (raw) => {
         const event = adaptEvent(raw);
         if (!event) return;
-        if (event.type === "dialog.opened" || event.type === "dialog.ended") loadDialogs();
+        if (event.type === "dialog.opened" || event.type === "dialog.ended" || event.type === "dialog.stale") loadDialogs();
         else if ("dialogId" in event && "turn" in event) {
-          setDialogs((list) => list.map((d) => (d.id === event.dialogId ? { ...d, turn: Math.max(d.turn, event.turn + (event.type === "observation" ? 1 : 0)) } : d)));
+          const heard = event.type === "observation";
+          setDialogs((list) =>
+            list.map((d) =>
+              d.id === event.dialogId
+                ? { ...d, turn: Math.max(d.turn, event.turn + (heard ? 1 : 0)), stale: heard ? false : d.stale }
+                : d,
+            ),
+          );
+        }
+        if ("dialogId" in event && event.dialogId === selectedRef.current) {
+          if (event.type === "decision" || event.type === "label") loadQueue();
+          if (event.type === "dialog.stale") loadSelected();
         }
         if (event.type === "mode") setDialogs((list) => list.map((d) => (d.id === event.dialogId ? { ...d, mode: event.mode } : d)));
         dispatch({ type: "event", event });
@@ -148,7 +176,7 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
     });
     stream.start();
     return () => stream.stop();
-  }, [api, outbox, loadDialogs, loadSelected]);
+  }, [api, outbox, loadDialogs, loadSelected, loadQueue]);
 
   useEffect(() => {
     const onHash = () => setSelected(dialogFromHash());
@@ -159,6 +187,7 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
   useEffect(() => {
     setNotice(null);
     setInitialBelief(null);
+    setQueue([]);
     if (selected) loadSelected();
     else dispatch({ type: "closed" });
   }, [selected, loadSelected]);
@@ -212,6 +241,44 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
     [api, loadSelected],
   );
 
+  const labelQueued = useCallback(
+    (item: UnlabeledTurnView, action: string) => {
+      // Optimistic: the item leaves the queue at once; a failure brings it back.
+      setQueue((items) => items.filter((i) => !(i.dialogId === item.dialogId && i.turn === item.turn)));
+      const reason = action === item.action ? null : "label queue: not the policy's act";
+      api.labelTurn(item.dialogId, item.turn, action, reason).then(
+        () => loadQueue(),
+        (err: unknown) => {
+          setNotice(`Label not stored: ${err instanceof Error ? err.message : String(err)}`);
+          loadQueue();
+        },
+      );
+    },
+    [api, loadQueue],
+  );
+
+  const endDialog = useCallback(
+    (id: string, reason: string) => {
+      api.endDialog(id, reason).then(
+        () => {
+          loadDialogs();
+          if (selectedRef.current === id) loadSelected();
+        },
+        (err: unknown) => setNotice(`Dialog not ended: ${err instanceof Error ? err.message : String(err)}`),
+      );
+    },
+    [api, loadDialogs, loadSelected],
+  );
+
+  const stopDemo = useCallback(() => {
+    const id = selectedRef.current;
+    if (!id) return;
+    api.stopDemoOf(id).then(
+      () => endDialog(id, "demo_stopped"),
+      (err: unknown) => setNotice(`Demo not stopped: ${err instanceof Error ? err.message : String(err)}`),
+    );
+  }, [api, endDialog]);
+
   return (
     <div class="app">
       <header class="app-header" data-native-keys>
@@ -228,7 +295,12 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
         </button>
       </header>
       <aside class="sidebar">
-        <DialogList dialogs={dialogs} selected={selected} onSelect={select} />
+        <DialogList
+          dialogs={dialogs}
+          selected={selected}
+          onSelect={select}
+          onCloseStale={me.role === "wizard" || me.role === "admin" ? (id) => endDialog(id, "stale") : null}
+        />
         <DemoVisitorLauncher
           api={api}
           onStarted={(visitor) => {
@@ -248,6 +320,10 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
           onDecide={decide}
           onReason={giveReason}
           onMode={changeMode}
+          queue={queue}
+          onLabelQueued={labelQueued}
+          onEnd={(reason) => selected && endDialog(selected, reason)}
+          onStopDemo={stopDemo}
         />
       ) : (
         <main class="console empty">Loading the domain…</main>

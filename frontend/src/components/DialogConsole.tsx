@@ -8,8 +8,9 @@ import {
 } from "../state/autonomy";
 import { canDecide, currentTurn, type DialogConsoleState } from "../state/dialogState";
 import { commandForKey, keyTargetOf } from "../state/keys";
-import { shortcutMap } from "../state/panel";
-import type { Belief, DomainView, Mode, PanelButtonView } from "../state/types";
+import { defaultButton, saidSentences, shortcutMap } from "../state/panel";
+import type { Belief, DomainView, Mode, PanelButtonView, UnlabeledTurnView } from "../state/types";
+import { LabelQueue } from "./LabelQueue";
 import { AutonomySettingsForm, Countdown } from "./Autonomy";
 import { KeyMap } from "./KeyMap";
 import { BeliefBars } from "./BeliefBars";
@@ -31,6 +32,11 @@ export interface DialogConsoleProps {
   onDecide: (button: PanelButtonView, auto: boolean) => void;
   onReason: (reason: string) => void;
   onMode: (mode: Mode, beta: number | null) => void;
+  /** Policy turns of this dialog nobody has labelled yet. */
+  queue: UnlabeledTurnView[];
+  onLabelQueued: (item: UnlabeledTurnView, action: string) => void;
+  onEnd: (reason: string) => void;
+  onStopDemo: () => void;
 }
 
 /** Everything about the watched dialog: status, suggestion, panel, belief, timeline. */
@@ -44,6 +50,10 @@ export function DialogConsole({
   onDecide,
   onReason,
   onMode,
+  queue,
+  onLabelQueued,
+  onEnd,
+  onStopDemo,
 }: DialogConsoleProps) {
   const dialog = state.dialog;
   const keys = useMemo(() => shortcutMap(domain), [domain]);
@@ -59,10 +69,11 @@ export function DialogConsole({
   const plan = canAct
     ? planCountdown(dialog, state.click, settings, shownAt.current.at, cancelledTurn)
     : ({ none: "off" } as const);
-  const firstButtonOf = useCallback(
-    (act: string) => domain.panel.flatMap((g) => g.buttons).find((b) => b.act === act) ?? null,
-    [domain],
-  );
+  // Sentences said in this dialog are marked; Enter and the countdown send an unsaid one.
+  const said = useMemo(() => saidSentences(dialog?.turns ?? []), [dialog?.turns]);
+  const saidRef = useRef(said);
+  saidRef.current = said;
+  const firstButtonOf = useCallback((act: string) => defaultButton(domain.panel, act, saidRef.current), [domain]);
 
   const saveSettings = (next: AutonomySettings) => {
     setSettings(next);
@@ -73,6 +84,9 @@ export function DialogConsole({
   const keysShownRef = useRef(keysShown);
   keysShownRef.current = keysShown;
   const panelRef = useRef<HTMLElement>(null);
+  const queueRef = useRef<HTMLElement>(null);
+  const queueRefItems = useRef(queue);
+  queueRefItems.current = queue;
   const stateRef = useRef(state);
   stateRef.current = state;
   useEffect(() => {
@@ -88,6 +102,23 @@ export function DialogConsole({
       });
       if (!command) return;
       const current = stateRef.current.dialog;
+      // A focused item of the "to label" queue takes Enter (agree) and the acts' keys.
+      const focusedItem = (e.target as HTMLElement | null)?.closest?.("[data-queue-item]");
+      if (focusedItem && canAct && (command.kind === "accept" || command.kind === "button")) {
+        e.preventDefault();
+        const id = focusedItem.getAttribute("data-queue-item");
+        const items = queueRefItems.current;
+        const index = items.findIndex((i) => `${i.dialogId}:${i.turn}` === id);
+        const item = items[index];
+        if (!item) return;
+        onLabelQueued(item, command.kind === "accept" ? item.action : command.button.act);
+        // The next item (or the panel, once the queue is empty) takes the focus.
+        const next = items[index + 1] ?? items[index - 1];
+        const nextEl = next && queueRef.current?.querySelector<HTMLElement>(`[data-queue-item="${next.dialogId}:${next.turn}"]`);
+        if (nextEl) nextEl.focus({ preventScroll: true });
+        else panelRef.current?.focus({ preventScroll: true });
+        return;
+      }
       switch (command.kind) {
         case "showKeys":
         case "closeKeys":
@@ -119,7 +150,7 @@ export function DialogConsole({
     // Capture: the console sees the key before the focused element acts on it.
     window.addEventListener("keydown", onKey, true);
     return () => window.removeEventListener("keydown", onKey, true);
-  }, [keys, onDecide, firstButtonOf, canAct]);
+  }, [keys, onDecide, firstButtonOf, canAct, onLabelQueued]);
 
   const keyMap = keysShown && <KeyMap groups={domain.panel} onClose={() => setKeysShown(false)} />;
 
@@ -148,7 +179,7 @@ export function DialogConsole({
         // After a click the focus goes back to the panel: a focused button would otherwise
         // take the next Enter or Space as another click on itself.
         const target = e.target as HTMLElement;
-        if (target.closest("button, summary") && !target.closest(".keymap")) panelRef.current?.focus({ preventScroll: true });
+        if (target.closest("button, summary") && !target.closest(".keymap, [data-label-queue]")) panelRef.current?.focus({ preventScroll: true });
       }}
     >
       <header class="console-header">
@@ -159,12 +190,39 @@ export function DialogConsole({
           turn {dialog.turn}
           {dialog.done ? " · ended" : ""}
         </span>
+        {dialog.exhibit && (
+          <span class="exhibit" data-testid="exhibit" title="Where the robot stands">
+            at {dialog.exhibit}
+          </span>
+        )}
+        {dialog.stale && !dialog.done && (
+          <span class="stale-badge" data-testid="stale" title="The robot has been silent for a long time">
+            stale
+          </span>
+        )}
         <ModeSwitch
           mode={dialog.mode}
           beta={dialog.beta}
           disabled={!canAct || dialog.done || connection !== "online"}
           onChange={onMode}
         />
+        {canAct && !dialog.done && (
+          <span class="lifecycle">
+            {dialog.demo && (
+              <button type="button" class="stop-demo" onClick={onStopDemo} title="Stop the demo robot and end its dialog">
+                Stop demo
+              </button>
+            )}
+            <button
+              type="button"
+              class="end-dialog"
+              onClick={() => onEnd(dialog.stale ? "stale" : "wizard")}
+              title="End this dialog now (the robot's next poll hears it has ended)"
+            >
+              End dialog
+            </button>
+          </span>
+        )}
       </header>
       {dialog.mode === "dagger" && !dialog.done && (
         <p class="dagger-turn" data-teacher-turn={String(currentTurn(dialog).teacherTurn)}>
@@ -233,8 +291,12 @@ export function DialogConsole({
         disabled={!canAct || !canDecide(state)}
         enterButton={canAct && canDecide(state) ? (enterButton?.id ?? null) : null}
         panelRef={panelRef}
+        said={said}
         onDecide={(b) => onDecide(b, false)}
       />
+      {(queue.length > 0 || dialog.mode !== "wizard") && (
+        <LabelQueue items={queue} domain={domain} queueRef={queueRef} onLabel={onLabelQueued} />
+      )}
       <div class="console-bottom">
         <BeliefBars belief={dialog.belief} variables={domain.variables} />
         <div class="history">

@@ -7,10 +7,13 @@ export function DialogList({
   dialogs,
   selected,
   onSelect,
+  onCloseStale = null,
 }: {
   dialogs: DialogSummary[];
   selected: string | null;
   onSelect: (id: string) => void;
+  /** End a stale dialog (reason "stale"); null for people who may not. */
+  onCloseStale?: ((id: string) => void) | null;
 }) {
   const byRobot = new Map<string, DialogSummary[]>();
   for (const d of dialogs) byRobot.set(d.robot, [...(byRobot.get(d.robot) ?? []), d]);
@@ -24,7 +27,7 @@ export function DialogList({
             <div class="robot-name">{robot}</div>
             <ul>
               {list.map((d) => (
-                <li key={d.id}>
+                <li key={d.id} data-stale={d.stale ? "" : undefined}>
                   <a
                     href={`#/dialogs/${d.id}`}
                     class={d.id === selected ? "dialog-link selected" : "dialog-link"}
@@ -37,6 +40,18 @@ export function DialogList({
                   >
                     dialog {d.id} · {d.mode} · turn {d.turn}
                   </a>
+                  {d.stale && (
+                    <>
+                      <span class="stale-badge" title="Its robot has been silent for a long time">
+                        stale
+                      </span>
+                      {onCloseStale && (
+                        <button type="button" class="close-stale link" data-close={d.id} onClick={() => onCloseStale(d.id)}>
+                          close
+                        </button>
+                      )}
+                    </>
+                  )}
                 </li>
               ))}
             </ul>

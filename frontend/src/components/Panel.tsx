@@ -14,6 +14,8 @@ export interface PanelProps {
   enterButton: string | null;
   /** The panel takes the focus back after a click, so Enter and Space never re-click. */
   panelRef: RefObject<HTMLElement | null>;
+  /** Sentences already said in this dialog (button id → last turn), marked ✓. */
+  said?: Map<string, number>;
   onDecide: (button: PanelButtonView) => void;
 }
 
@@ -26,7 +28,7 @@ const STATUS_TEXT: Record<string, string> = {
 };
 
 /** The wizard's buttons, grouped by summary act; the suggestion and its alternatives marked. */
-export const Panel = memo(function Panel({ groups, suggestion, click, turn, disabled, enterButton, panelRef, onDecide }: PanelProps) {
+export const Panel = memo(function Panel({ groups, suggestion, click, turn, disabled, enterButton, panelRef, said, onDecide }: PanelProps) {
   const chosen = click && click.turn === turn ? click : null;
   return (
     <section class="panel" aria-label="Dialog acts" tabIndex={-1} ref={panelRef}>
@@ -46,6 +48,8 @@ export const Panel = memo(function Panel({ groups, suggestion, click, turn, disa
                 data-rank={rank ?? undefined}
                 data-status={status ?? undefined}
                 data-enter={button.id === enterButton ? "" : undefined}
+                data-said={said?.has(button.id) ? "" : undefined}
+                title={said?.has(button.id) ? `said at turn ${said.get(button.id)}` : undefined}
                 aria-busy={status === "pending" || status === "queued"}
                 aria-keyshortcuts={button.shortcut || undefined}
                 disabled={disabled && !status}
@@ -53,7 +57,10 @@ export const Panel = memo(function Panel({ groups, suggestion, click, turn, disa
               >
                 <kbd>{button.shortcut}</kbd>
                 <span class="act-name">{button.act}</span>
-                <span class="act-text">{button.text}</span>
+                <span class="act-text">
+                  {said?.has(button.id) && <span class="act-said" aria-label="said already">✓ </span>}
+                  {button.text}
+                </span>
                 {rank && p !== null && (
                   <span class="act-rank">
                     {rank === "suggested" ? "suggested " : ""}

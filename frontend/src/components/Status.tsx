@@ -74,6 +74,11 @@ export function Heard({ dialog }: { dialog: DialogView }) {
       <h3>Visitor</h3>
       {turn ? (
         <>
+          {turn.observation?.transcript && (
+            <div class="heard-transcript" data-testid="transcript">
+              “{turn.observation.transcript}”
+            </div>
+          )}
           <div class="heard-act" data-user-act={acts[0]?.action ?? ""}>
             {acts.length === 0 ? "(no speech)" : acts.map((a) => `${a.action} ${pct(a.p)}`).join(" · ")}
           </div>

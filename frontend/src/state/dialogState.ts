@@ -130,6 +130,7 @@ function applyObservation(
     belief,
     suggestion: done ? null : suggestion,
     done: dialog.done || done,
+    stale: false, // the robot was just heard from
   };
 }
 

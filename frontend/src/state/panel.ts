@@ -83,3 +83,24 @@ export function topAlternatives(suggestion: SuggestionView, k: number): { action
 export function actLabel(domain: DomainView, act: string): string {
   return domain.systemActs.find((a) => a.name === act)?.label ?? act;
 }
+
+/** The sentences (panel buttons) already said in this dialog: each one's last turn. */
+export function saidSentences(turns: { turn: number; speechAct: string | null; action: string | null }[]): Map<string, number> {
+  const said = new Map<string, number>();
+  for (const t of turns) {
+    if (t.action && t.speechAct) said.set(t.speechAct, Math.max(said.get(t.speechAct) ?? 0, t.turn));
+  }
+  return said;
+}
+
+/**
+ * The sentence Enter (and the countdown) sends for `act`: the first of the act's buttons not
+ * said yet in this dialog, else the one said longest ago, so the robot does not repeat itself.
+ */
+export function defaultButton(groups: { buttons: PanelButtonView[] }[], act: string, said: Map<string, number>): PanelButtonView | null {
+  const buttons = groups.flatMap((g) => g.buttons).filter((b) => b.act === act);
+  if (buttons.length === 0) return null;
+  const unsaid = buttons.find((b) => !said.has(b.id));
+  if (unsaid) return unsaid;
+  return buttons.reduce((oldest, b) => ((said.get(b.id) ?? 0) < (said.get(oldest.id) ?? 0) ? b : oldest));
+}

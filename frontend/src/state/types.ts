@@ -61,6 +61,8 @@ export interface SuggestionView {
 export interface ObservationView {
   userActs: RankedAct[];
   attention: number | null;
+  /** What the recogniser heard, as text (context for the wizard, never evidence). */
+  transcript?: string | null;
 }
 
 export type Source = "wizard" | "policy";
@@ -98,6 +100,12 @@ export interface DialogView {
   suggestion: SuggestionView | null;
   turns: TurnView[];
   done: boolean;
+  /** Where the robot stands (the dialog's `exhibit`), when it said. */
+  exhibit?: string | null;
+  /** Its robot has been silent longer than the server's stale time. */
+  stale?: boolean;
+  /** Started by a demo visitor (metadata.demo): the console can stop it. */
+  demo?: boolean;
 }
 
 export interface DialogSummary {
@@ -106,12 +114,25 @@ export interface DialogSummary {
   mode: Mode;
   turn: number;
   done: boolean;
+  stale?: boolean;
+}
+
+/** A turn the policy decided that nobody has labelled yet (the "to label" queue). */
+export interface UnlabeledTurnView {
+  dialogId: string;
+  robot: string;
+  turn: number;
+  action: string;
+  confidence: number | null;
+  /** b_{turn-1}, the belief the policy decided from (null: the initial belief). */
+  belief: Belief | null;
 }
 
 /** A live event from the service's stream, already reduced to the fields the console uses. */
 export type ConsoleEvent =
   | { type: "dialog.opened"; dialogId: string; summary: DialogSummary }
   | { type: "dialog.ended"; dialogId: string }
+  | { type: "dialog.stale"; dialogId: string }
   | {
       type: "decision";
       dialogId: string;
