@@ -33,7 +33,10 @@ def test_observation_body_turns_an_nbest_dict_into_the_contract_list() -> None:
         "turn": 3,
         "user_act": [{"act": "affirm", "p": 0.7}, {"act": "negate", "p": 0.3}],
         "attention": 0.8,
+        # What the recogniser heard best, as the console shows it (never evidence).
+        "transcript": "Yes, please.",
     }
+    # Silence is heard as nothing: no transcript.
     assert observation_body(1, Evidence(user_act="silence")) == {"turn": 1, "user_act": "silence"}
     assert observation_body(2, Evidence()) == {"turn": 2}
 
