@@ -13,11 +13,24 @@ describe("adaptObservation", () => {
     expect(adaptObservation({})).toEqual({ userActs: [], attention: null });
     expect(adaptObservation(null)).toBeNull();
   });
+
+  it("keeps the transcript (what the recogniser heard) beside the n-best list", () => {
+    expect(adaptObservation({ user_act: "ask_on-topic", transcript: "How old is it?" })).toEqual({
+      userActs: [{ action: "ask_on-topic", p: 1 }],
+      attention: null,
+      transcript: "How old is it?",
+    });
+  });
 });
 
 describe("adaptEvent", () => {
   // Shapes as the service's EventBus.to_json() sends them.
   const base = { id: "1-1", dialog_id: 7, turn: 3, robot: "robot-1", at: 0 };
+
+  it("maps a stale dialog's announcement", () => {
+    const event = adaptEvent({ ...base, type: "dialog.stale", payload: { silent_seconds: 601 } });
+    expect(event).toEqual({ type: "dialog.stale", dialogId: "7" });
+  });
 
   it("maps a decision, keeping whether it executed and its label", () => {
     const event = adaptEvent({
