@@ -7,6 +7,7 @@
 - serving processes only: the supervised deadline worker (proposals commit at their
   stored deadline). Not in `ozmimic worker`: it relays no events, so a commit there would
   reach the consoles and the robots' long-polls only by their once-a-second re-check.
+- the stale-dialog scan (`dialogs.activity`): robots silent too long, announced once.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import threading
 
 from ozmimic.db.checkpoint import WalCheckpointer
 from ozmimic.db.engine import is_sqlite
+from ozmimic.dialogs.activity import StaleDialogScanner
 from ozmimic.dialogs.deadlines import DeadlineWorker
 from ozmimic.events.bus import LiveEvent
 from ozmimic.events.relay import PostgresEventRelay
@@ -49,6 +51,7 @@ class BackgroundServices:
         self.scheduler: RetrainScheduler | None = None
         self.checkpointer: WalCheckpointer | None = None
         self.deadlines: DeadlineWorker | None = None
+        self.stale_scanner: StaleDialogScanner | None = None
         # Also serves API/CLI-requested retrains; its retrain process starts on first use.
         self.executor = build_executor(runtime)
         self._want_scheduler = scheduler
@@ -73,6 +76,9 @@ class BackgroundServices:
             settings.active_model_poll_seconds,
         )
         self.watcher.start()
+        if self._want_relay:
+            # Serving processes only: the event reaches consoles through this process's bus.
+            self.stale_scanner = StaleDialogScanner(runtime).start()
         if self._want_scheduler:
             self.scheduler = RetrainScheduler(settings, runtime.read_sessionmaker, self.executor)
             self.scheduler.start()
@@ -88,6 +94,8 @@ class BackgroundServices:
     def stop(self) -> None:
         if self.deadlines is not None:
             self.deadlines.stop()
+        if self.stale_scanner is not None:
+            self.stale_scanner.stop()
         if self.scheduler is not None:
             self.scheduler.shutdown()
         self.executor.shutdown()

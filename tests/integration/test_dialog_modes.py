@@ -147,6 +147,8 @@ def test_every_event_published_is_a_documented_live_event(
     documented = TypeAdapter(LiveEventOut)
     for event in published:
         documented.validate_python(event.to_json())
-    assert {e.type for e in published} == set(EVENT_TYPES)
+    # "proposal" (supervised) and "dialog.stale" need a clock: test_supervised.py and
+    # test_dialog_lifecycle.py validate them against the same models.
+    assert {e.type for e in published} == set(EVENT_TYPES) - {"proposal", "dialog.stale"}
     sources = {e.payload["source"] for e in published if e.type == "decision"}
     assert sources == {"wizard", "policy"}

@@ -19,6 +19,7 @@ from typing import Any
 import httpx
 import pytest
 from fastapi.testclient import TestClient
+from pydantic import TypeAdapter
 from tests.fixtures.app import Api, make_settings
 from tests.fixtures.database import BACKENDS, fresh_database
 from tests.fixtures.seeding import seed_accounts
@@ -26,6 +27,7 @@ from tests.integration.retrain_helpers import record_dialogs, simulated_dialogs
 
 from ozmimic.app import create_app
 from ozmimic.domain.loader import DOMAINS_DIR
+from ozmimic.events.schemas import LiveEventOut
 
 COUNTDOWN = 1.5  # the default countdown of these apps (s)
 DIALOGS = "/api/v1/dialogs"
@@ -98,6 +100,9 @@ def test_a_proposal_is_shown_with_its_deadline_and_announced(trained: Trained) -
     bus = api.client.app.state.runtime.bus  # type: ignore[attr-defined]
     proposals = [e for e in list(bus._buffer) if e.type == "proposal"]
     assert any(e.dialog_id == dialog["id"] and e.turn == 1 for e in proposals)
+    documented = TypeAdapter(LiveEventOut)  # the stream's documented, typed events
+    for event in proposals:
+        documented.validate_python(event.to_json())
     api.robot.post(f"{DIALOGS}/{dialog['id']}/end", json={})
 
 

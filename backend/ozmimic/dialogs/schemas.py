@@ -90,6 +90,13 @@ class DialogOut(BaseModel):
     pending: Pending | None = Field(
         default=None, description="supervised: the current turn's proposal (not in lists)"
     )
+    last_activity_at: datetime | None = Field(
+        default=None, description="The robot's last request on this dialog (or its opening)"
+    )
+    stale: bool = Field(
+        default=False,
+        description="Open, and its robot silent for longer than OZMIMIC_STALE_AFTER_SECONDS",
+    )
 
 
 class NextAction(BaseModel):
@@ -126,6 +133,11 @@ class ObservationIn(BaseModel):
     )
     o_more: str | dict[str, float] | None = None
     o_quest: str | dict[str, float] | None = None
+    transcript: str | None = Field(
+        default=None,
+        max_length=1000,
+        description="What the recogniser heard, as text: shown and exported, never evidence",
+    )
 
     @field_validator("user_act")
     @classmethod
@@ -247,3 +259,21 @@ class TurnOut(BaseModel):
 
 class DialogDetail(DialogOut):
     turns: list[TurnOut]
+
+
+class UnlabeledTurn(BaseModel):
+    """A turn the policy decided (dagger β coin, autonomous) that nobody has labelled yet."""
+
+    dialog_id: int
+    robot: str
+    dialog_status: Literal["open", "ended"]
+    turn: int
+    act: str
+    speech_act: str | None
+    confidence: float | None
+    decided_by: str | None
+    decided_at: datetime | None
+    suggestion: Suggestion | None
+    belief: Marginals | None = Field(
+        description="Marginals of b_{turn-1}, the belief the policy decided from (null: b_0)"
+    )

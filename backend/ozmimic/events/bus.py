@@ -23,6 +23,7 @@ EVENT_TYPES = (
     "decision",
     "label",
     "dialog.ended",
+    "dialog.stale",
     "model.activated",
 )
 

@@ -18,10 +18,12 @@ __all__ = [
     "DecisionEvent",
     "DialogEndedEvent",
     "DialogOpenedEvent",
+    "DialogStaleEvent",
     "LabelEvent",
     "LiveEventOut",
     "ModelActivatedEvent",
     "ObservationEvent",
+    "ProposalEvent",
     "SuggestionEvent",
     "TruncatedPayload",
 ]
@@ -129,6 +131,35 @@ class DialogEndedEvent(_Envelope):
     payload: DialogEndedPayload | TruncatedPayload
 
 
+class ProposalPayload(_Payload):
+    action: str | None = Field(description="The policy's proposed act (null: none yet)")
+    confidence: float | None
+    deadline: str | None = Field(description="RFC 3339; null: no countdown runs")
+    held: bool = Field(description="A wizard stopped the clock")
+    waiting_for: Literal["deadline", "confirmation", "wizard"] = Field(
+        description="What commits the turn: the deadline, a wizard's confirmation, a wizard"
+    )
+
+
+class ProposalEvent(_Envelope):
+    """supervised: what the current turn waits for (``pending`` of GET /dialogs/{id})."""
+
+    type: Literal["proposal"]
+    payload: ProposalPayload | TruncatedPayload
+
+
+class DialogStalePayload(_Payload):
+    last_activity_at: str = Field(description="RFC 3339: the robot's last request")
+    silent_seconds: float = Field(description="How long the robot has been silent")
+
+
+class DialogStaleEvent(_Envelope):
+    """An open dialog's robot has been silent longer than OZMIMIC_STALE_AFTER_SECONDS."""
+
+    type: Literal["dialog.stale"]
+    payload: DialogStalePayload | TruncatedPayload
+
+
 class ModelActivatedPayload(_Payload):
     version_id: int = Field(description="The version that is active now")
     previous: int | None = Field(description="The version active before (null: unknown)")
@@ -150,10 +181,11 @@ class LiveEventOut(
             | ObservationEvent
             | LabelEvent
             | DialogEndedEvent
+            | ProposalEvent
+            | DialogStaleEvent
             | ModelActivatedEvent,
             Field(discriminator="type"),
         ]
     ]
 ):
     """One message of the live event stream."""
-

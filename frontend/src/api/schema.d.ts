@@ -164,6 +164,29 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/dialogs/unlabeled": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Unlabeled Turns
+         * @description The label queue: turns the policy decided (dagger β coin, autonomous) that nobody has
+         *     labelled yet, of open dialogs and of dialogs ended in the last 24 h, oldest first, with
+         *     the belief the policy decided from. Label them with `PUT …/turns/{turn}/label`; the next
+         *     retrain reads the label (wizard, researcher).
+         */
+        get: operations["listUnlabeledTurns"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/dialogs/{dialog_id}": {
         parameters: {
             query?: never;
@@ -1533,6 +1556,11 @@ export interface components {
             exhibit: string | null;
             /** Id */
             id: number;
+            /**
+             * Last Activity At
+             * @description The robot's last request on this dialog (or its opening)
+             */
+            last_activity_at?: string | null;
             /** Metadata */
             metadata: {
                 [key: string]: unknown;
@@ -1548,6 +1576,12 @@ export interface components {
             pending?: components["schemas"]["Pending"] | null;
             /** Robot */
             robot: string;
+            /**
+             * Stale
+             * @description Open, and its robot silent for longer than OZMIMIC_STALE_AFTER_SECONDS
+             * @default false
+             */
+            stale?: boolean;
             /**
              * Status
              * @enum {string}
@@ -1684,6 +1718,11 @@ export interface components {
             exhibit: string | null;
             /** Id */
             id: number;
+            /**
+             * Last Activity At
+             * @description The robot's last request on this dialog (or its opening)
+             */
+            last_activity_at?: string | null;
             /** Metadata */
             metadata: {
                 [key: string]: unknown;
@@ -1699,6 +1738,12 @@ export interface components {
             pending?: components["schemas"]["Pending"] | null;
             /** Robot */
             robot: string;
+            /**
+             * Stale
+             * @description Open, and its robot silent for longer than OZMIMIC_STALE_AFTER_SECONDS
+             * @default false
+             */
+            stale?: boolean;
             /**
              * Status
              * @enum {string}
@@ -1765,6 +1810,57 @@ export interface components {
              * @description metadata.user_type, when the robot sent one
              */
             user_type: string | null;
+        };
+        /**
+         * DialogStaleEvent
+         * @description An open dialog's robot has been silent longer than OZMIMIC_STALE_AFTER_SECONDS.
+         */
+        DialogStaleEvent: {
+            /**
+             * At
+             * @description When it was published (Unix time, seconds)
+             */
+            at: number;
+            /**
+             * Dialog Id
+             * @description The dialog it is about (null: none)
+             */
+            dialog_id: number | null;
+            /**
+             * Id
+             * @description `<boot>-<sequence>`; resume after it with Last-Event-ID
+             */
+            id: string;
+            /** Payload */
+            payload: components["schemas"]["DialogStalePayload"] | components["schemas"]["TruncatedPayload"];
+            /**
+             * Robot
+             * @description The dialog's robot (null: none)
+             */
+            robot: string | null;
+            /**
+             * Turn
+             * @description The turn it is about (null: none)
+             */
+            turn: number | null;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "dialog.stale";
+        };
+        /** DialogStalePayload */
+        DialogStalePayload: {
+            /**
+             * Last Activity At
+             * @description RFC 3339: the robot's last request
+             */
+            last_activity_at: string;
+            /**
+             * Silent Seconds
+             * @description How long the robot has been silent
+             */
+            silent_seconds: number;
         };
         /**
          * DialogUpdate
@@ -1972,7 +2068,7 @@ export interface components {
          * LiveEventOut
          * @description One message of the live event stream.
          */
-        LiveEventOut: components["schemas"]["DialogOpenedEvent"] | components["schemas"]["SuggestionEvent"] | components["schemas"]["DecisionEvent"] | components["schemas"]["ObservationEvent"] | components["schemas"]["LabelEvent"] | components["schemas"]["DialogEndedEvent"] | components["schemas"]["ModelActivatedEvent"];
+        LiveEventOut: components["schemas"]["DialogOpenedEvent"] | components["schemas"]["SuggestionEvent"] | components["schemas"]["DecisionEvent"] | components["schemas"]["ObservationEvent"] | components["schemas"]["LabelEvent"] | components["schemas"]["DialogEndedEvent"] | components["schemas"]["ProposalEvent"] | components["schemas"]["DialogStaleEvent"] | components["schemas"]["ModelActivatedEvent"];
         /** LoginRequest */
         LoginRequest: {
             /** Password */
@@ -2235,6 +2331,11 @@ export interface components {
             o_quest?: string | {
                 [key: string]: number;
             } | null;
+            /**
+             * Transcript
+             * @description What the recogniser heard, as text: shown and exported, never evidence
+             */
+            transcript?: string | null;
             /** Turn */
             turn: number;
             /**
@@ -2370,6 +2471,70 @@ export interface components {
             estimator: string | null;
             /** N Features */
             n_features: number | null;
+        };
+        /**
+         * ProposalEvent
+         * @description supervised: what the current turn waits for (``pending`` of GET /dialogs/{id}).
+         */
+        ProposalEvent: {
+            /**
+             * At
+             * @description When it was published (Unix time, seconds)
+             */
+            at: number;
+            /**
+             * Dialog Id
+             * @description The dialog it is about (null: none)
+             */
+            dialog_id: number | null;
+            /**
+             * Id
+             * @description `<boot>-<sequence>`; resume after it with Last-Event-ID
+             */
+            id: string;
+            /** Payload */
+            payload: components["schemas"]["ProposalPayload"] | components["schemas"]["TruncatedPayload"];
+            /**
+             * Robot
+             * @description The dialog's robot (null: none)
+             */
+            robot: string | null;
+            /**
+             * Turn
+             * @description The turn it is about (null: none)
+             */
+            turn: number | null;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "proposal";
+        };
+        /** ProposalPayload */
+        ProposalPayload: {
+            /**
+             * Action
+             * @description The policy's proposed act (null: none yet)
+             */
+            action: string | null;
+            /** Confidence */
+            confidence: number | null;
+            /**
+             * Deadline
+             * @description RFC 3339; null: no countdown runs
+             */
+            deadline: string | null;
+            /**
+             * Held
+             * @description A wizard stopped the clock
+             */
+            held: boolean;
+            /**
+             * Waiting For
+             * @description What commits the turn: the deadline, a wizard's confirmation, a wizard
+             * @enum {string}
+             */
+            waiting_for: "deadline" | "confirmation" | "wizard";
         };
         /** RankedAct */
         RankedAct: {
@@ -2939,6 +3104,43 @@ export interface components {
             summary_act: number | null;
             /** Teacher Turn */
             teacher_turn: boolean | null;
+            /** Turn */
+            turn: number;
+        };
+        /**
+         * UnlabeledTurn
+         * @description A turn the policy decided (dagger β coin, autonomous) that nobody has labelled yet.
+         */
+        UnlabeledTurn: {
+            /** Act */
+            act: string;
+            /**
+             * Belief
+             * @description Marginals of b_{turn-1}, the belief the policy decided from (null: b_0)
+             */
+            belief: {
+                [key: string]: {
+                    [key: string]: number;
+                };
+            } | null;
+            /** Confidence */
+            confidence: number | null;
+            /** Decided At */
+            decided_at: string | null;
+            /** Decided By */
+            decided_by: string | null;
+            /** Dialog Id */
+            dialog_id: number;
+            /**
+             * Dialog Status
+             * @enum {string}
+             */
+            dialog_status: "open" | "ended";
+            /** Robot */
+            robot: string;
+            /** Speech Act */
+            speech_act: string | null;
+            suggestion: components["schemas"]["Suggestion"] | null;
             /** Turn */
             turn: number;
         };
@@ -3841,6 +4043,67 @@ export interface operations {
             /** @description The database cannot write (disk full or read-only); nothing was stored */
             507: {
                 headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    listUnlabeledTurns: {
+        parameters: {
+            query?: {
+                dialog_id?: number | null;
+                limit?: number;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["UnlabeledTurn"][];
+                };
+            };
+            /** @description No credentials; or an unknown, revoked or ownerless bearer token (its owner disabled, deleted or moved to another role); or an ended session */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Authenticated, but this role or robot may not do this (or a cookie request without X-CSRF-Token) */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description A value is invalid; `message` and `errors` name the field */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before retrying */
+                    "Retry-After": number;
                     [name: string]: unknown;
                 };
                 content: {
