@@ -10,11 +10,12 @@ HOST ?= 127.0.0.1
 PORT ?= 8000
 FRONTEND_SOURCES := $(shell find frontend/src frontend/index.html frontend/package.json frontend/package-lock.json frontend/vite.config.ts frontend/tsconfig.json -type f 2>/dev/null)
 
-.PHONY: run test setup python frontend browser lint typecheck bench clean help
+.PHONY: run test test-unit setup python frontend browser lint typecheck bench clean help
 
 help:
 	@echo "make run    install everything and serve http://$(HOST):$(PORT) (SQLite)"
 	@echo "make test   install everything and run every test"
+	@echo "make test-unit  the quick loop: unit tests not marked slow (under a minute)"
 	@echo "make lint   ruff + mypy + tsc"
 	@echo "make bench  run the benchmarks in bench/"
 
@@ -45,6 +46,10 @@ run: setup
 
 test: setup browser
 	$(VENV)/bin/pytest $(PYTEST_ARGS)
+
+# The quick loop: no server, no browser, no PostgreSQL, nothing marked slow.
+test-unit: python
+	$(VENV)/bin/pytest tests/unit -m "not slow" -q
 
 lint: python
 	$(VENV)/bin/ruff check backend tests bench

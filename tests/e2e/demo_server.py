@@ -64,8 +64,14 @@ def demo_server(tmp_path: Path) -> Iterator[DemoServer]:
             secret_key="demo-server-secret-0123456789",
         )
         port = free_port()
+        # Demo robots still long-polling when the tests are done would hold a graceful
+        # shutdown for the whole join timeout: cut their requests short instead.
         config = uvicorn.Config(
-            app_with_demo(settings), host="127.0.0.1", port=port, log_level="warning"
+            app_with_demo(settings),
+            host="127.0.0.1",
+            port=port,
+            log_level="warning",
+            timeout_graceful_shutdown=1,
         )
         server = uvicorn.Server(config)
         thread = threading.Thread(target=server.run, daemon=True)

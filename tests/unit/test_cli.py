@@ -1,3 +1,4 @@
+import pytest
 from typer.testing import CliRunner
 
 from ozmimic import __version__
@@ -10,6 +11,7 @@ def test_version_command_prints_package_version() -> None:
     assert result.stdout.strip() == __version__
 
 
+@pytest.mark.slow
 def test_every_command_has_help() -> None:
     """Every command and sub-command answers --help with its own description."""
     from typing import Any

@@ -21,6 +21,9 @@ OPENAPI_TYPESCRIPT = NODE_MODULES / ".bin" / "openapi-typescript"
 sys.path.insert(0, str(FRONTEND / "scripts"))
 from dump_openapi import console_openapi  # noqa: E402
 
+# Node: Vitest, tsc and openapi-typescript.
+pytestmark = pytest.mark.slow
+
 
 def _run(*command: str | Path, cwd: Path = FRONTEND, timeout: int = 300) -> str:
     completed = subprocess.run(

@@ -40,6 +40,7 @@ def test_encoder_likelihood_equals_the_definition(museum, tracker) -> None:
         )
 
 
+@pytest.mark.slow
 def test_random_dialogs_equal_variable_elimination(museum, model, tracker) -> None:
     oracle = PgmpySliceOracle(model, "ve")
     rng = np.random.default_rng(2024)
@@ -58,6 +59,7 @@ def test_random_dialogs_equal_variable_elimination(museum, model, tracker) -> No
     assert compared > 80
 
 
+@pytest.mark.slow
 def test_some_turns_equal_the_junction_tree(museum, model, tracker) -> None:
     oracle = PgmpySliceOracle(model, "bp")
     rng = np.random.default_rng(5)

@@ -116,6 +116,7 @@ def goal_accuracy(model: DialogModel, held_out) -> dict[str, float]:
     return {goal: n / total for goal, n in hits.items()}
 
 
+@pytest.mark.slow
 def test_learned_model_tracks_goals_about_as_well_as_the_truth(fitted, truth, model) -> None:
     held_out = sample_dialogs(truth, n_dialogs=60, n_turns=20, seed=99)
     learned, true = goal_accuracy(fitted.model_, held_out), goal_accuracy(truth, held_out)
@@ -126,6 +127,7 @@ def test_learned_model_tracks_goals_about_as_well_as_the_truth(fitted, truth, mo
     assert learned["g_more"] > hand_crafted["g_more"]  # learning the new users helped
 
 
+@pytest.mark.slow
 def test_random_truth_the_interest_goal_is_still_tracked(model) -> None:
     # Dirichlet-perturbed parameters leave g_quest barely identifiable; g_more, seen
     # through attention and offers, must still be tracked as well as by the truth.
@@ -138,6 +140,7 @@ def test_random_truth_the_interest_goal_is_still_tracked(model) -> None:
     assert learned["g_more"] >= true["g_more"] - 0.02
 
 
+@pytest.mark.slow
 def test_well_observed_rows_converge_to_the_truth(truth, model) -> None:
     # What the offers reveal, P(u_more | a=offer_more, g_more), and the boredom rate
     # P(g_more | a=present, g_more) are well observed; rows such as P(u_quest | ...,

@@ -79,6 +79,7 @@ def test_two_slice_network_passes_check_model(model) -> None:
     assert ("u_quest", "h_quest") in net.edges() and ("h_quest_prev", "h_quest") in net.edges()
 
 
+@pytest.mark.slow
 def test_bif_is_read_back_by_pgmpy(tmp_path, model) -> None:
     path = tmp_path / "museum.bif"
     model.write_bif(path)

@@ -97,6 +97,7 @@ def test_expected_counts_equal_smoothed_pgmpy_marginals(kiosk, kiosk_model) -> N
         np.testing.assert_allclose(counts[name], expected[name], rtol=0, atol=1e-9, err_msg=name)
 
 
+@pytest.mark.slow
 def test_em_is_monotone_and_reaches_the_truth(kiosk, kiosk_model) -> None:
     rng = np.random.default_rng(2)
     truth = kiosk_model.with_cpds(

@@ -13,6 +13,9 @@ from tests.e2e.demo_server import DemoServer, demo_server
 from ozmimic.belief import Evidence
 from ozmimic.demo.service import observation_body
 
+# A real server with demo robots for the module.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[DemoServer]:

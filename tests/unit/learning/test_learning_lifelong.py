@@ -67,6 +67,7 @@ def always(act: str, n_features: int) -> ImitationPolicy:
     return ImitationPolicy(estimator="linear_svm").fit(np.zeros((2, n_features)), [act, act])
 
 
+@pytest.mark.slow
 def test_retrains_every_E_and_keeps_at_most_H(hand_model: DialogModel) -> None:
     history, _ = lifelong(hand_model, BetaSchedule("until_full"), learn=True, n=55)
     assert [it.dialogs_done for it in history] == [10, 20, 30, 40, 50, 55]
@@ -116,6 +117,7 @@ def test_beta_one_dialogs_follow_the_labels(hand_model: DialogModel) -> None:
         assert executed == run.dialog.labels[: len(executed)]
 
 
+@pytest.mark.slow
 def test_after_the_horizon_fills_the_learned_policy_acts(hand_model: DialogModel) -> None:
     history, _ = lifelong(hand_model, BetaSchedule("until_full"), learn=False, n=50)
     assert [it.beta for it in history] == [1.0, 1.0, 0.0, 0.0, 0.0]
@@ -123,6 +125,7 @@ def test_after_the_horizon_fills_the_learned_policy_acts(hand_model: DialogModel
     assert history[-1].teacher_fraction == 0.0
 
 
+@pytest.mark.slow
 def test_a_dialog_keeps_the_belief_each_label_was_given_on(hand_model: DialogModel) -> None:
     _, runs = lifelong(hand_model, BetaSchedule("constant", 1.0), learn=False, n=10)
     for run in runs:
@@ -151,6 +154,7 @@ def test_static_keeps_theta(hand_model: DialogModel) -> None:
     assert all(it.result.model is hand_model for it in static)
 
 
+@pytest.mark.slow
 def test_dynamic_learns_the_users_behaviour(hand_model: DialogModel) -> None:
     # Passive visitors lose interest fast and ask nothing: EM on their dialogs lowers the
     # interest and question rates well below the hand-crafted values; chatters raise the

@@ -97,6 +97,7 @@ def data_previous_act(x: np.ndarray, names: list[str]) -> str | None:
     return None if sum(values) == 0 else acts[int(np.argmax(values))][1]
 
 
+@pytest.mark.slow
 def test_a_row_tied_to_its_origin_never_trains_the_fold_that_scores_it() -> None:
     # Labels are noise, so a fold can only score well by having seen the scored row.
     rng = np.random.default_rng(0)

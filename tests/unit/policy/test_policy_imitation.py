@@ -57,6 +57,7 @@ def rare_act_threshold_data(n: int = 1500, seed: int = 0) -> tuple[np.ndarray, n
     return X, y
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n_classes", [2, 5])
 def test_compiled_boosting_equals_the_fitted_scikit_learn_model(n_classes: int) -> None:
     from threadpoolctl import threadpool_limits
@@ -80,6 +81,7 @@ def test_compiled_boosting_equals_the_fitted_scikit_learn_model(n_classes: int) 
         assert np.array_equal(proba.argmax(axis=1), hgb.predict(data))
 
 
+@pytest.mark.slow
 def test_gradient_boosting_fits_thresholds_with_a_rare_act() -> None:
     # Unregularised Newton leaf values (-G/H with H ~ 0 for the rare act's examples)
     # made the logits diverge here: training accuracy 0.6-0.85 instead of 1.

@@ -29,6 +29,9 @@ from ozmimic.sim.report import (
     write_report,
 )
 
+# Whole experiments, some in processes of their own.
+pytestmark = pytest.mark.slow
+
 SMALL = ExperimentConfig(
     teachers=("polite",),
     n_dialogs=40,

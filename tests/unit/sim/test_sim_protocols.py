@@ -135,11 +135,13 @@ def ground_truth(prep: dict[str, Any]) -> list[LabeledDialog]:
     return [d for subset in prep["ground_truth"].values() for d in subset]
 
 
+@pytest.mark.slow
 def test_every_row_ran_both_variants(run: Run) -> None:
     ran = {(r.protocol, r.variant) for r in run.retrainings}
     assert ran == {(p, v) for p in ROWS for v in ("static", "dynamic")}
 
 
+@pytest.mark.slow
 def test_no_fig5_ground_truth_dialog_is_in_any_lifelong_training_set(run: Run) -> None:
     trained_on_dt = 0
     for retraining in run.retrainings:
@@ -155,6 +157,7 @@ def test_no_fig5_ground_truth_dialog_is_in_any_lifelong_training_set(run: Run) -
     assert trained_on_dt > 0
 
 
+@pytest.mark.slow
 def test_the_paper_protocols_classifier_never_sees_the_teacher_dataset(run: Run) -> None:
     paper = [r for r in run.retrainings if r.protocol == "paper"]
     assert len(paper) == 4  # 2 retrainings × 2 variants
@@ -172,6 +175,7 @@ def test_the_paper_protocols_classifier_never_sees_the_teacher_dataset(run: Run)
     assert all(r.fitted_rows > r.window_rows for r in joined)
 
 
+@pytest.mark.slow
 def test_the_service_row_is_built_from_service_learning_itself(run: Run) -> None:
     assert PROTOCOLS["service"].learning is SERVICE_LEARNING
     assert run.learning_given["service"]
@@ -193,6 +197,7 @@ def read_csv(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
+@pytest.mark.slow
 def test_the_protocol_column_names_every_row(run: Run) -> None:
     for name in ("table3.csv", "fig5.csv", "ablations.csv"):
         rows = read_csv(run.out / name)
@@ -201,6 +206,7 @@ def test_the_protocol_column_names_every_row(run: Run) -> None:
     assert [r["protocol"] for r in read_csv(run.out / "ablations.csv")] == list(ROWS)
 
 
+@pytest.mark.slow
 def test_ablation_rows_count_the_teacher_labels(run: Run) -> None:
     rows = {r["protocol"]: r for r in ablation_rows(run.result)}
     paper, joined = rows["paper"], rows["teacher_dataset"]
@@ -219,6 +225,7 @@ def test_ablation_rows_count_the_teacher_labels(run: Run) -> None:
         assert set(row) >= {"mean_precision@20", "check@100", "passive_dynamic", "cpu_seconds"}
 
 
+@pytest.mark.slow
 def test_report_opens_with_the_deviations_generated_from_the_settings(run: Run) -> None:
     report = (run.out / "report.md").read_text().splitlines()
     headings = [line for line in report if line.startswith("## ")]

@@ -61,6 +61,7 @@ def test_interested_users_ask_only_on_topic_and_want_a_lot() -> None:
     assert np.mean(wanted) > 5
 
 
+@pytest.mark.slow
 def test_chatters_ask_many_mostly_off_topic_questions() -> None:
     chatter, _, wanted = simulate("chatter")
     interested, _, _ = simulate("interested")
@@ -70,6 +71,7 @@ def test_chatters_ask_many_mostly_off_topic_questions() -> None:
     assert 2 <= np.mean(wanted) <= 4
 
 
+@pytest.mark.slow
 def test_users_are_reproducible_from_the_seed() -> None:
     assert simulate("mixture", seed=4) == simulate("mixture", seed=4)
     assert simulate("mixture", seed=4) != simulate("mixture", seed=5)
