@@ -27,6 +27,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ozmimic.dialogs.codec import evidence_fields
+
 PRESENT_ACTS = ("present", "resume_present")
 ANSWER_ACTS = ("respond_on-topic", "respond_off-topic")
 SPOKEN_ACTS = (
@@ -78,11 +80,7 @@ def _nbest_wire(distribution: Mapping[str, float]) -> list[dict[str, Any]]:
 
 def wire_to_evidence_dict(observation: Observation) -> dict[str, Any]:
     """The wire format back as `ozmimic.belief.Evidence.from_dict` reads it (offline use)."""
-    data = dict(observation)
-    user_act = data.get("user_act")
-    if isinstance(user_act, list):
-        data["user_act"] = {item["act"]: float(item["p"]) for item in user_act}
-    return data
+    return evidence_fields(observation)
 
 
 # ---- the paper's simulator (ozmimic.sim) ------------------------------------------------
