@@ -28,9 +28,11 @@ import json
 import multiprocessing
 import queue
 import resource
+import signal
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -65,16 +67,21 @@ def _mean(values: list[float | None]) -> float | None:
 
 # ---- offline references (a process of their own, beside the served runs) ---------------
 def offline_jobs(wizards: list[str], seeds: list[int], quick: bool) -> list[tuple[Any, ...]]:
-    """Every wizard on the visitors of the autonomous phase; the watcher also on the
-    restless visitors of the second dagger half."""
+    """Every wizard after 60 demonstrations with the visitors of the autonomous phase; the
+    watcher's ceiling (many dialogs) with those and the restless visitors of the second
+    dagger half."""
     config = CeilingConfig.quick() if quick else CeilingConfig()
     jobs = []
     for wizard in wizards:
         populations = ("sim", "restless") if wizard == "watcher" else ("sim",)
         for population in populations:
             for seed in seeds:
-                jobs.append((wizard, population, seed, config))
+                jobs.append((wizard, population, seed, config, wizard == "watcher"))
     return jobs
+
+
+def _raise_interrupt(*_: object) -> None:
+    raise KeyboardInterrupt
 
 
 def _offline(job: tuple[Any, ...]) -> dict[str, Any]:
@@ -85,6 +92,7 @@ def _served(
     wizard: str, seed: int, config: ProtocolConfig, updates: Any, start_lock: Any
 ) -> RunResult:
     """One run in a process of its own (robots' HTTP clients do not share one GIL)."""
+    signal.signal(signal.SIGTERM, _raise_interrupt)  # unwind: the run stops its server
 
     def progress(phase: str, done: int) -> None:
         updates.put((wizard, seed, phase, done))
@@ -195,8 +203,10 @@ def run_all(
     config: ProtocolConfig,
     parallel: int,
     quick: bool,
+    on_result: Callable[[Outcome], None] | None = None,
 ) -> Outcome:
-    """Every (wizard, seed) run, ``parallel`` at once, and the offline references beside."""
+    """Every (wizard, seed) run, ``parallel`` at once, and the offline references beside;
+    ``on_result(outcome so far)`` after each finished run (e.g. to save what is done)."""
     outcome = Outcome(config, wizards, seeds, parallel)
     started = time.perf_counter()
     per_run = config.wizard_dialogs + config.autonomous_dialogs + config.dagger_dialogs
@@ -228,36 +238,73 @@ def run_all(
                 job = pool.submit(_served, wizard, seed, config, updates, start_lock)
                 futures[job] = (wizard, seed)
         pending: set[Future[Any]] = set(futures) | set(offline_futures)
-        while pending:
-            try:
-                wizard, seed, phase, done = updates.get(timeout=0.5)
-                progress.update(tasks[wizard, seed], completed=done, phase=phase)
-            except queue.Empty:
-                pass
-            finished = {f for f in pending if f.done()}
-            pending -= finished
-            for future in finished:
-                run = futures.get(future)
-                if run is not None:
-                    progress.update(tasks[run], phase="done")
-                else:
-                    progress.advance(offline_task)
-        for future, (wizard, seed) in futures.items():
-            try:
-                outcome.results.append(future.result())
-            except Exception as error:  # one failed run must not hide the others
-                outcome.errors.append(f"{wizard} / {seed}: {type(error).__name__}: {error}")
-        for offline_future in offline_futures:
-            try:
-                outcome.offline.append(offline_future.result())
-            except Exception as error:
-                outcome.errors.append(f"offline reference: {type(error).__name__}: {error}")
+        try:
+            _collect(pending, futures, updates, tasks, offline_task, progress, outcome, on_result)
+        except KeyboardInterrupt:
+            # Stop the runs too (each stops its server as it unwinds), then give up.
+            for executor in (pool, offline_pool):
+                processes = list((getattr(executor, "_processes", None) or {}).values())
+                executor.shutdown(wait=False, cancel_futures=True)
+                for process in processes:
+                    process.terminate()
+            raise
     outcome.wall_seconds = time.perf_counter() - started
     own = resource.getrusage(resource.RUSAGE_SELF)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     outcome.cpu_seconds = own.ru_utime + own.ru_stime
     outcome.child_cpu_seconds = children.ru_utime + children.ru_stime
     return outcome
+
+
+def _collect(
+    pending: set[Future[Any]],
+    futures: dict[Future[RunResult], tuple[str, int]],
+    updates: Any,
+    tasks: dict[tuple[str, int], Any],
+    offline_task: Any,
+    progress: Progress,
+    outcome: Outcome,
+    on_result: Callable[[Outcome], None] | None,
+) -> None:
+    """Follow the runs' progress and gather their results as they finish."""
+    while pending:
+        try:
+            wizard, seed, phase, done = updates.get(timeout=0.5)
+            progress.update(tasks[wizard, seed], completed=done, phase=phase)
+        except queue.Empty:
+            pass
+        finished = {f for f in pending if f.done()}
+        pending -= finished
+        for future in finished:
+            run = futures.get(future)
+            try:
+                result = future.result()
+            except Exception as error:  # one failed run must not hide the others
+                what = f"{run[0]} / {run[1]}" if run else "offline reference"
+                outcome.errors.append(f"{what}: {type(error).__name__}: {error}")
+                progress.console.print(f"[red]{outcome.errors[-1]}[/red]")
+                continue
+            if run is None:
+                outcome.offline.append(result)
+                progress.advance(offline_task)
+                continue
+            outcome.results.append(result)
+            progress.update(tasks[run], phase="done")
+            progress.console.print(run_line(result))
+            if on_result is not None:
+                on_result(outcome)
+
+
+def run_line(run: RunResult) -> str:
+    """One line per finished run (printed as it finishes, so a stopped bench says something)."""
+    auto, dagger = run.autonomous, run.dagger
+    return (
+        f"{run.wizard} / {run.seed} done in {run.timings['total_seconds']:.0f} s: autonomous "
+        f"agreement after {auto['demonstrations']} demonstrations {_f(auto['agreement'])} "
+        f"({auto['turns']} turns, ECE {_f(auto['calibration_ece'])}); dagger "
+        f"{_f(dagger['agreement'])} over {len(run.dagger_versions)} versions "
+        f"(ECE {_f(dagger['calibration_ece'])})"
+    )
 
 
 def print_report(console: Console, outcome: Outcome) -> str:
@@ -401,11 +448,15 @@ def main() -> None:
         f"{config.robots} robots per run, {args.parallel} runs at once, retrains in a "
         f"{config.retrain_executor}, the wizard reads the belief from the {config.wizard_reads}"
     )
-    outcome = run_all(console, wizards, seeds, config, args.parallel, args.quick)
+    # SIGTERM (a stopped session) unwinds like Ctrl-C, so every server is stopped.
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    out = args.out
+    save = (lambda so_far: write_json(out, so_far)) if out is not None else None
+    outcome = run_all(console, wizards, seeds, config, args.parallel, args.quick, save)
     headline = print_report(console, outcome)
-    if args.out is not None:
-        write_json(args.out, outcome)
-        console.print(f"wrote {args.out}")
+    if out is not None:
+        write_json(out, outcome)
+        console.print(f"wrote {out}")
     print(headline)
 
 

@@ -101,11 +101,13 @@ def offline_agreement(
 
 
 def offline_reference(
-    wizard_name: str, population: str, seed: int, config: CeilingConfig
+    wizard_name: str, population: str, seed: int, config: CeilingConfig, ceiling: bool = True
 ) -> dict[str, Any]:
-    """Agreement on held-out dialogs after ``demonstrations`` and after ``train_dialogs``."""
+    """Agreement on held-out dialogs after ``demonstrations`` and (``ceiling``) after
+    ``train_dialogs``; without ``ceiling`` only the first figure (a fraction of the work)."""
     wizard = get_wizard(wizard_name)
-    train, _ = simulate(wizard, population, config.train_dialogs, seed, 0, config.max_turns)
+    n_train = config.train_dialogs if ceiling else config.demonstrations
+    train, _ = simulate(wizard, population, n_train, seed, 0, config.max_turns)
     test, rules = simulate(
         wizard, population, config.test_dialogs, seed, config.train_dialogs, config.max_turns
     )
@@ -114,5 +116,5 @@ def offline_reference(
         "population": population,
         "seed": seed,
         "demonstrations": offline_agreement(train[: config.demonstrations], test, rules),
-        "many": offline_agreement(train, test, rules),
+        "many": offline_agreement(train, test, rules) if ceiling else None,
     }

@@ -166,7 +166,11 @@ def start_server(directory: Path, extra_env: dict[str, str] | None = None) -> Se
         url = database.__enter__()
         credentials = seed_accounts(url)
     server = LiveServer(url, credentials, directory / "server.log", extra_env=extra_env or {})
-    server.start()
+    try:
+        server.start()
+    except BaseException:  # interrupted while it starts: no server may outlive the bench
+        server.kill()
+        raise
 
     def stop() -> None:
         server.stop()
