@@ -5,11 +5,14 @@ from __future__ import annotations
 import time
 import uuid
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
 from playwright.sync_api import Page, expect
 from tests.e2e.conftest import admin_of, log_in, open_console, robot_of, wizard_of
+from tests.e2e.demo_server import demo_server
+from tests.e2e.helpers import Rest
 from tests.fixtures.database import fresh_database
 from tests.fixtures.live_server import LiveServer
 from tests.fixtures.seeding import seed_accounts
@@ -140,3 +143,31 @@ def test_a_silent_robot_s_dialog_gets_a_stale_badge_and_can_be_closed(
         assert time.monotonic() < deadline
         time.sleep(0.1)
     assert wizard.ok("GET", f"/api/v1/dialogs/{dialog['id']}")["end_reason"] == "stale"
+
+
+def test_stop_demo_stops_the_robot_and_ends_its_dialog(page: Page, tmp_path: Path) -> None:
+    with demo_server(tmp_path) as demo:
+        creds = demo.credentials
+        log_in(page, demo.url, creds.wizard_username, creds.wizard_password)
+        page.get_by_role("button", name="Start demo visitor").click()
+        console = page.locator("main.console[data-dialog]")
+        expect(console).to_be_visible()
+        dialog_id = console.get_attribute("data-dialog")
+        # The demo robot stands at an exhibit and the console names it.
+        expect(page.get_by_test_id("exhibit")).to_contain_text("at the ")
+        page.locator("body").press("p")
+        expect(page.get_by_test_id("turn")).to_have_text("turn 2", timeout=15_000)
+
+        page.get_by_role("button", name="Stop demo").click()
+        expect(page.get_by_test_id("turn")).to_contain_text("ended")
+        wizard = Rest(demo.url, creds.wizard_token)
+        ended = wizard.ok("GET", f"/api/v1/dialogs/{dialog_id}")
+        assert (ended["status"], ended["end_reason"]) == ("ended", "demo_stopped")
+        deadline = time.monotonic() + 30
+        while True:
+            visitors = wizard.ok("GET", "/api/v1/demo/visitors")
+            mine = next(v for v in visitors if str(v["dialog_id"]) == dialog_id)
+            if mine["status"] == "stopped" or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
+        assert mine["status"] == "stopped"
