@@ -289,6 +289,24 @@ def training_fit(policy: ImitationPolicy, dataset: TeacherDataset) -> dict[str, 
     }
 
 
+def teacher_agreement(
+    teacher: Labeler, model: DialogModel, ground_truth: dict[str, list[LabeledDialog]]
+) -> dict[str, float]:
+    """Per ground-truth subset, how often the teacher itself, acting on the beliefs θ
+    gives its dialogs, agrees with the labels recorded with them: what a policy that
+    imitated the teacher perfectly under θ would score in Fig. 5. Below 1 wherever θ
+    moves the beliefs across a threshold of the teacher's rules (the labels were given
+    on beliefs under the hand-crafted θ)."""
+    tracker = BeliefTracker(model)
+    result = {}
+    for kind, dialogs in ground_truth.items():
+        kept = with_posteriors(tracker, dialogs)
+        recorded = build_dataset(tracker, kept)
+        decided = build_dataset(tracker, kept, relabel=teacher)
+        result[kind] = float(np.mean(decided.y == recorded.y)) if len(recorded) else float("nan")
+    return result
+
+
 def _train_only_rows(
     result: RetrainResult,
 ) -> tuple[NDArray[np.float64], NDArray[np.str_], NDArray[np.int64]]:
@@ -375,6 +393,7 @@ def run_variant(
             "dialog": 0,
             "parameters": model_parameters(initial_model),
             "ground_truth_accuracy": ground_truth_accuracy(pi_star, initial_model, ground_truth),
+            "teacher_agreement": teacher_agreement(teacher, initial_model, ground_truth),
         }
     ]
     tables: dict[int, Any] = {}
@@ -394,6 +413,7 @@ def run_variant(
                 "ground_truth_accuracy": ground_truth_accuracy(
                     result.policy, result.model, ground_truth
                 ),
+                "teacher_agreement": teacher_agreement(teacher, result.model, ground_truth),
                 "estimator": result.policy.estimator_,
                 # The classifier's training rows with a teacher label: the window's turns
                 # (one label each, given when the turn was visited, or again by `relabel`)

@@ -177,15 +177,16 @@ def passive_finding(
     # Evaluations once the dataset holds only passive dialogs, and all after the switch.
     full = start - 1 + result.config.horizon
 
-    def values(variant: str, first: int) -> list[float]:
+    def values(variant: str, first: int, key: str = "ground_truth_accuracy") -> list[float]:
         return [
-            p["ground_truth_accuracy"]["passive"]
+            p[key]["passive"]
             for p in runs[variant]["timeline"]
-            if p["dialog"] >= first and p["dialog"] > start - 1
+            if p["dialog"] >= first and p["dialog"] > start - 1 and key in p
         ]
 
     after = {v: values(v, start) for v in ("static", "dynamic")}
     settled = {v: values(v, full) for v in ("static", "dynamic")}
+    ceiling = {v: values(v, full, "teacher_agreement") for v in ("static", "dynamic")}
     return {
         "protocol": name,
         "teacher": teacher,
@@ -193,6 +194,7 @@ def passive_finding(
         "mean_after_switch": {v: float(np.mean(x)) if x else None for v, x in after.items()},
         "mean_after_horizon": {v: float(np.mean(x)) if x else None for v, x in settled.items()},
         "final": {v: runs[v]["timeline"][-1]["ground_truth_accuracy"]["passive"] for v in runs},
+        "teacher_after_horizon": {v: float(np.mean(x)) if x else None for v, x in ceiling.items()},
     }
 
 
@@ -391,9 +393,12 @@ def ablation_rows(
             row[f"training_accuracy@{d}"] = None if fit is None else round(fit["accuracy"], 4)
         finding = passive_finding(result, teacher, protocol.name)
         settled = None if finding is None else finding["mean_after_horizon"]
+        ceiling = None if finding is None else finding["teacher_after_horizon"]
         for variant_name in ("static", "dynamic"):
             value = None if settled is None else settled.get(variant_name)
             row[f"passive_{variant_name}"] = None if value is None else round(value, 4)
+            value = None if ceiling is None else ceiling.get(variant_name)
+            row[f"passive_teacher_{variant_name}"] = None if value is None else round(value, 4)
         budget = label_budget(run, result.config.horizon) or {}
         for key in ("window_rows", "other_rows", "query_rows", "teacher_calls"):
             row[key] = None if key not in budget else round(budget[key], 1)
@@ -636,6 +641,10 @@ def _report_markdown(
             ("mean, all evaluations after the switch", finding["mean_after_switch"]),
             ("mean, once D holds only passive dialogs", finding["mean_after_horizon"]),
             ("at the last dialog", finding["final"]),
+            (
+                "the teacher itself on those beliefs, once D holds only passive dialogs",
+                finding.get("teacher_after_horizon", {}),
+            ),
         )
         for title, pair in rows:
             s_, d_ = pair.get("static"), pair.get("dynamic")
@@ -648,7 +657,10 @@ def _report_markdown(
         "Ground truth: each subset is the teacher's demonstration dialogs recorded with one "
         "user type, with the labels the teacher gave while recording them; an effective "
         "policy (θ_i, π̂_i) filters them with θ_i and is scored against those labels. No "
-        "lifelong training set holds one of them.",
+        "lifelong training set holds one of them. The last row scores the teacher's own "
+        "decisions on the beliefs each θ gives those dialogs against the recorded labels: "
+        "what a perfect imitator under that θ would score. The labels were given on "
+        "beliefs under the hand-crafted θ, which the static variant keeps.",
         "",
         "![Fig. 4](fig4.png)",
         "",

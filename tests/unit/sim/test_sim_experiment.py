@@ -302,3 +302,16 @@ def test_table3_check_without_the_checkpoints(outputs: Path) -> None:
         "## Table 3 check — polite, dynamic, protocol `paper`"
         in (outputs / "report.md").read_text()
     )
+
+
+def test_fig5_scores_the_recorded_labels_the_static_variant_reproduces(outputs: Path) -> None:
+    # The recorded labels were given on beliefs under the hand-crafted θ, which the static
+    # variant keeps: the teacher's own decisions on its beliefs agree with them exactly.
+    # Under a learned θ they need not (the report shows this ceiling beside Fig. 5).
+    results = json.loads((outputs / "results.json").read_text())
+    for run in results["runs"]:
+        agreement = [v for p in run["timeline"] for v in p["teacher_agreement"].values()]
+        if run["variant"] == "static":
+            assert agreement == [1.0] * len(agreement)
+        else:
+            assert all(0.0 <= v <= 1.0 for v in agreement) and min(agreement) < 1.0
