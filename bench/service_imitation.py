@@ -423,6 +423,12 @@ def main() -> None:
         default="answer",
         help="where the wizard reads the belief (see ProtocolConfig)",
     )
+    parser.add_argument(
+        "--dagger-dialogs",
+        type=int,
+        default=None,
+        help="dagger dialogs after the autonomous ones (default 200; 0: the headline only)",
+    )
     args = parser.parse_args()
     chosen = args.wizards or ",".join(QUICK_WIZARDS if args.quick else WIZARDS)
     wizards = [w.strip() for w in chosen.split(",") if w.strip()]
@@ -436,6 +442,8 @@ def main() -> None:
         "retrain_executor": args.retrain_executor,
         "wizard_reads": args.wizard_reads,
     }
+    if args.dagger_dialogs is not None:
+        overrides["dagger_dialogs"] = args.dagger_dialogs
     config = ProtocolConfig.quick(**overrides) if args.quick else ProtocolConfig(**overrides)
     console = Console()
     if not console.is_terminal:  # a log file: room for the tables
