@@ -311,7 +311,8 @@ def test_every_route_and_caller_gets_exactly_the_expected_status(
     live_server: LiveServer,
 ) -> None:
     creds = live_server.credentials
-    with httpx.Client(base_url=live_server.url, timeout=30) as http:
+    # 300 s: the admin's retrain (EM + model selection) outlasts 30 s on a busy 2-core machine.
+    with httpx.Client(base_url=live_server.url, timeout=300) as http:
         world = World(http, creds)
         tokens: dict[str, str | None] = {
             "nobody": None,
