@@ -300,7 +300,7 @@ def teacher_agreement(
     tracker = BeliefTracker(model)
     result = {}
     for kind, dialogs in ground_truth.items():
-        kept = with_posteriors(tracker, dialogs)
+        kept = with_posteriors(tracker, dialogs)  # filtered once for both datasets
         recorded = build_dataset(tracker, kept)
         decided = build_dataset(tracker, kept, relabel=teacher)
         result[kind] = float(np.mean(decided.y == recorded.y)) if len(recorded) else float("nan")
@@ -388,12 +388,21 @@ def run_variant(
         retrain=retrain_config(protocol, config, learn, teacher=asked, augment=augment),
         max_turns=config.max_turns,
     )
+
+    def fig5_point(policy: ImitationPolicy, model: DialogModel) -> dict[str, Any]:
+        # The ground truth filtered once under θ; both scores reuse those beliefs.
+        tracker = BeliefTracker(model)
+        kept = {k: with_posteriors(tracker, v) for k, v in ground_truth.items()}
+        return {
+            "ground_truth_accuracy": ground_truth_accuracy(policy, model, kept),
+            "teacher_agreement": teacher_agreement(teacher, model, kept),
+        }
+
     timeline: list[dict[str, Any]] = [
         {
             "dialog": 0,
             "parameters": model_parameters(initial_model),
-            "ground_truth_accuracy": ground_truth_accuracy(pi_star, initial_model, ground_truth),
-            "teacher_agreement": teacher_agreement(teacher, initial_model, ground_truth),
+            **fig5_point(pi_star, initial_model),
         }
     ]
     tables: dict[int, Any] = {}
@@ -410,10 +419,7 @@ def run_variant(
                 "dataset_dialogs": it.dataset_dialogs,
                 "user_types": sorted({t for t in it.user_types if t}),
                 "parameters": model_parameters(result.model),
-                "ground_truth_accuracy": ground_truth_accuracy(
-                    result.policy, result.model, ground_truth
-                ),
-                "teacher_agreement": teacher_agreement(teacher, result.model, ground_truth),
+                **fig5_point(result.policy, result.model),
                 "estimator": result.policy.estimator_,
                 # The classifier's training rows with a teacher label: the window's turns
                 # (one label each, given when the turn was visited, or again by `relabel`)
