@@ -116,6 +116,27 @@ def test_observation_retry_with_same_key_returns_original_and_stores_once(api: A
     assert error_of(other)["field"] == "Idempotency-Key"
 
 
+def test_an_nbest_list_rounded_by_the_robot_is_accepted_and_renormalised(api: Api) -> None:
+    """The contract takes a list summing to 1 ± 1e-3 (six-digit rounding included); the
+    belief is the one of the same list divided by its sum, not a 500."""
+    beliefs = []
+    for affirm, negate in ((0.333333, 0.666666), (1 / 3, 2 / 3)):
+        dialog = api.robot.post("/api/v1/dialogs", json={"robot": "robot-1"}).json()
+        url = f"/api/v1/dialogs/{dialog['id']}"
+        api.wizard.post(f"{url}/decisions", json={"turn": 1, "action": "offer_more"})
+        body = {
+            "turn": 1,
+            "user_act": [{"act": "affirm", "p": affirm}, {"act": "negate", "p": negate}],
+        }
+        answer = api.robot.post(f"{url}/observations", json=body)
+        assert answer.status_code == 200, answer.text
+        beliefs.append(answer.json()["belief"])
+    rounded, exact = beliefs
+    for variable, values in exact.items():
+        for state, p in values.items():
+            assert abs(rounded[variable][state] - p) < 1e-5, (variable, state)
+
+
 def test_dialog_creation_retry_returns_the_same_dialog(api: Api) -> None:
     headers = {"Idempotency-Key": "open-1"}
     body = {"robot": "robot-1", "exhibit": "Mona Lisa"}

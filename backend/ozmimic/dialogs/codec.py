@@ -107,8 +107,19 @@ def evidence_fields(stored: Mapping[str, Any] | None) -> dict[str, Any]:
             value = {item["act"]: item["p"] for item in value}
         elif name == "attention" and not isinstance(value, bool):
             value = float(value)
+        if isinstance(value, Mapping):
+            value = _renormalised(value)
         fields[name] = value
     return fields
+
+
+def _renormalised(distribution: Mapping[str, Any]) -> dict[str, float]:
+    """The contract accepts a distribution summing to 1 ± 1e-3 (a robot rounds to a few
+    digits); the filter wants 1 to 1e-6, so it gets the list divided by its sum."""
+    total = sum(float(p) for p in distribution.values())
+    if total <= 0:
+        return {k: float(p) for k, p in distribution.items()}
+    return {k: float(p) / total for k, p in distribution.items()}
 
 
 def evidence_of(stored: Mapping[str, Any] | None) -> Evidence:
