@@ -239,6 +239,7 @@ def test_after_a_mouse_click_enter_sends_the_suggestion_not_the_focused_button(
     assert (stored["act"], stored["label"], stored["source"]) == (second, second, "wizard")
     assert stored["suggestion"]["action"] == stored["label"], "stored as an override"
     assert stored["label_reason"] is None
+    assert stored["provenance"] == "accept"  # the wizard's explicit accept: a label
     expect(page.locator(".timeline tr[data-turn='2']")).to_contain_text("accepted")
     expect(page.get_by_role("group", name="Turn 2:")).to_have_count(0)
 

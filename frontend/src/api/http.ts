@@ -91,7 +91,7 @@ export function createHttpApi(baseUrl = ""): ConsoleApi {
       try {
         const { data, error, response } = await client.POST("/api/v1/dialogs/{dialog_id}/decisions", {
           params: { path: { dialog_id: Number(d.dialogId) }, header: { "Idempotency-Key": d.key } },
-          body: { turn: d.turn, action: d.action, speech_act: d.speechAct },
+          body: { turn: d.turn, action: d.action, speech_act: d.speechAct, accept: d.accept === true },
         });
         if (data) return { kind: "accepted", executed: data.executed };
         // 5xx and gateway errors are a server that is going down or restarting: retry.

@@ -208,7 +208,8 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
         type: "clicked",
         click: { key, turn: dialog.turn, action: button.act, speechAct: button.id, suggested: dialog.suggestion?.action ?? null },
       });
-      outbox.submit({ dialogId: dialog.id, turn: dialog.turn, action: button.act, speechAct: button.id, reason: null, auto }, key);
+      const accept = !auto && button.act === dialog.suggestion?.action;
+      outbox.submit({ dialogId: dialog.id, turn: dialog.turn, action: button.act, speechAct: button.id, reason: null, auto, accept }, key);
       setQueued(outbox.pending().length);
     },
     [outbox],

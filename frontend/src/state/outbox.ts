@@ -19,6 +19,8 @@ export interface DecisionRequest {
   reason: string | null;
   /** The console accepted the suggestion by itself (supervised autonomy countdown). */
   auto: boolean;
+  /** The wizard chose the act the suggestion named (stored with provenance "accept"). */
+  accept?: boolean;
 }
 
 export interface QueuedDecision extends DecisionRequest {
