@@ -39,6 +39,8 @@ EXTRA_STATUSES: dict[str, tuple[int, ...]] = {
     "getCounterfactual": (404, 409),
     "getNextAction": (409,),
     "getVersionMetrics": (409,),
+    "compareVersionMetrics": (404, 409),  # an unknown version; one without a policy
+    "listUnlabeledTurns": (404,),  # an unknown dialog_id
     "getAgreement": (409,),
     "getAccuracyHistory": (404,),
     "exportModel": (404,),

@@ -4090,6 +4090,15 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
+            /** @description What the path (or a query parameter) names does not exist */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
             /** @description A value is invalid; `message` and `errors` name the field */
             422: {
                 headers: {
@@ -7005,6 +7014,24 @@ export interface operations {
             };
             /** @description Authenticated, but this role or robot may not do this (or a cookie request without X-CSRF-Token) */
             403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description What the path (or a query parameter) names does not exist */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Conflicts with the current state (e.g. not the current turn, the dialog has ended, the last admin) or with a concurrent change: fetch and retry */
+            409: {
                 headers: {
                     [name: string]: unknown;
                 };
