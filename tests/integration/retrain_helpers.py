@@ -3,18 +3,23 @@ written into the database as the turn loop stores them (acts, observations, labe
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import numpy as np
+from tests.fixtures.app import make_settings
 
+from ozmimic.app import build_runtime
 from ozmimic.belief import BeliefTracker, DialogModel
 from ozmimic.db import make_engine, make_sessionmaker
 from ozmimic.domain import load_domain
 from ozmimic.learning.dataset import LabeledDialog
 from ozmimic.models import Dialog, Turn
+from ozmimic.models_registry.service import ensure_handcrafted_model
 from ozmimic.policy import get_teacher
+from ozmimic.runtime import Runtime
 from ozmimic.sim.demonstrations import record_demonstrations
 
 USER_TYPES = ("interested", "passive", "chatter")
@@ -42,6 +47,18 @@ def observation_json(evidence: Any) -> dict[str, Any]:
 
 
 Relabel = Callable[[int, int, str | None], str | None]
+
+
+@contextmanager
+def seeded_runtime(database_url: str, **settings: Any) -> Iterator[Runtime]:
+    """A runtime on the database with its hand-crafted version stored (retrains in a thread)."""
+    runtime = build_runtime(make_settings(database_url, retrain_executor="thread", **settings))
+    with runtime.sessionmaker.begin() as session:
+        ensure_handcrafted_model(session, runtime.domain)
+    try:
+        yield runtime
+    finally:
+        runtime.engine.dispose()
 
 
 def record_dialogs(

@@ -8,7 +8,7 @@ from collections.abc import Iterator
 import pytest
 from sqlalchemy import select
 from tests.fixtures.app import make_settings
-from tests.integration.retrain_helpers import record_dialogs, simulated_dialogs
+from tests.integration.retrain_helpers import record_dialogs, seeded_runtime, simulated_dialogs
 from typer.testing import CliRunner
 
 from ozmimic.app import build_runtime
@@ -23,18 +23,13 @@ HOLDOUT_EVERY = 4
 
 @pytest.fixture
 def runtime(database_url: str) -> Iterator[Runtime]:
-    settings = make_settings(
+    with seeded_runtime(
         database_url,
         retrain_horizon=40,
         retrain_holdout_every=HOLDOUT_EVERY,
         regression_tolerance=0.05,
-        retrain_executor="thread",
-    )
-    runtime = build_runtime(settings)
-    with runtime.sessionmaker.begin() as session:
-        ensure_handcrafted_model(session, runtime.domain)
-    yield runtime
-    runtime.engine.dispose()
+    ) as runtime:
+        yield runtime
 
 
 def runner_of(runtime: Runtime) -> RetrainRunner:

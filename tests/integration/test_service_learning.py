@@ -8,15 +8,12 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 from sqlalchemy import select, update
-from tests.fixtures.app import make_settings
-from tests.integration.retrain_helpers import record_dialogs, simulated_dialogs
+from tests.integration.retrain_helpers import record_dialogs, seeded_runtime, simulated_dialogs
 
-from ozmimic.app import build_runtime
 from ozmimic.belief import BeliefTracker, DialogModel, Evidence
 from ozmimic.learning.config import SERVICE_LEARNING
 from ozmimic.learning.dataset import build_dataset
 from ozmimic.models import Dialog, ModelVersion, Turn
-from ozmimic.models_registry.service import ensure_handcrafted_model
 from ozmimic.policy import ImitationPolicy
 from ozmimic.retraining import RetrainJob, RetrainRunner
 from ozmimic.retraining.repository import RetrainRepository
@@ -28,17 +25,10 @@ HOLDOUT_EVERY = 4
 
 @pytest.fixture
 def runtime(database_url: str) -> Iterator[Runtime]:
-    settings = make_settings(
-        database_url,
-        retrain_horizon=60,
-        retrain_holdout_every=HOLDOUT_EVERY,
-        retrain_executor="thread",
-    )
-    runtime = build_runtime(settings)
-    with runtime.sessionmaker.begin() as session:
-        ensure_handcrafted_model(session, runtime.domain)
-    yield runtime
-    runtime.engine.dispose()
+    with seeded_runtime(
+        database_url, retrain_horizon=60, retrain_holdout_every=HOLDOUT_EVERY
+    ) as runtime:
+        yield runtime
 
 
 def window_of(runtime: Runtime) -> object:
