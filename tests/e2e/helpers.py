@@ -68,6 +68,7 @@ class LongPoll:
     dialog_id: int
     wait: float = 20.0
     result: dict[str, Any] | None = None
+    received_at: float | None = None  # Unix time the act reached the robot
     error: BaseException | None = None
     _thread: threading.Thread = field(init=False)
 
@@ -81,6 +82,8 @@ class LongPoll:
             while self.result is None and time.monotonic() < deadline:
                 try:
                     self.result = self.robot.next_action(self.dialog_id, wait=5)
+                    if self.result is not None:
+                        self.received_at = time.time()
                 except httpx.TransportError:
                     time.sleep(0.2)  # the server is restarting; a robot just retries
         except BaseException as error:

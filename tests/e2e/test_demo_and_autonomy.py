@@ -1,9 +1,9 @@
-"""The demo visitor from the console, and supervised autonomy's countdown, in real Chromium."""
+"""The demo visitor from the console, and the server's supervised mode, in real Chromium."""
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
+from datetime import datetime
 from pathlib import Path
 
 import pytest
@@ -40,54 +40,72 @@ def test_a_newcomer_starts_a_demo_visitor_and_runs_the_loop(page: Page, demo: De
     page.screenshot(path=str(ROOT / "test-artifacts" / "demo-visitor.png"), full_page=True)
 
 
-def _supervise(page: Page, settings: dict[str, object]) -> None:
-    """Supervised-autonomy settings as the wizard would have saved them in this browser."""
-    value = json.dumps(json.dumps(settings))
-    page.add_init_script(f"localStorage.setItem('ozmimic.autonomy.v1', {value})")
+def _deadline_of(pending: dict[str, object]) -> float:
+    deadline = pending["deadline"]
+    assert isinstance(deadline, str)
+    return datetime.fromisoformat(deadline).timestamp()
 
 
-def test_supervised_autonomy_executes_the_suggestion_after_a_visible_countdown(
+def test_supervised_mode_shows_the_servers_clock_and_the_robot_gets_the_proposal(
     page: Page, trained: LiveServer
 ) -> None:
-    robot = robot_of(trained)
-    _supervise(page, {"supervised": True, "countdownMs": 1500, "neverAuto": ["end"]})
+    """The wizard switches a waiting dialog to supervised from the console: the server proposes
+    the policy's act, the console shows the server's deadline, and at that deadline the
+    server commits it (a policy turn, not a label)."""
+    robot, wizard = robot_of(trained), wizard_of(trained)
     dialog = robot.open_dialog()
     suggested = dialog["suggestion"]["action"]
-    assert suggested != "end"
     poll = LongPoll(robot, dialog["id"])
     open_console(page, trained, dialog["id"])
+    page.get_by_role("button", name="supervised", exact=True).click()
     countdown = page.get_by_role("timer")
     expect(countdown).to_have_attribute("data-action", suggested)
     expect(countdown).to_contain_text("executes in")
+    pending = wizard.ok("GET", f"/api/v1/dialogs/{dialog['id']}")["pending"]
+    assert pending["action"] == suggested and pending["waiting_for"] == "deadline"
     action = poll.join()
-    assert action is not None and action["action"] == suggested
-    expect(
-        page.locator(f".act-button[data-act='{suggested}'][data-status='executed']")
-    ).to_be_visible()
+    assert action is not None and (action["action"], action["source"]) == (suggested, "policy")
+    assert poll.received_at is not None and poll.received_at >= _deadline_of(pending) - 0.05
+    turn = wizard.ok("GET", f"/api/v1/dialogs/{dialog['id']}")["turns"][0]
+    assert (turn["provenance"], turn["mode"], turn["label"]) == ("deadline", "supervised", None)
+    expect(page.get_by_test_id("proposal")).to_have_count(0)
+    expect(page.locator(".mode-switch .mode.active")).to_have_text("supervised")
 
 
-def test_never_auto_acts_wait_for_a_click(page: Page, trained: LiveServer) -> None:
-    robot = robot_of(trained)
-    dialog = robot.open_dialog()
+def test_with_the_console_closed_the_robot_still_gets_its_act_at_the_deadline(
+    page: Page, trained: LiveServer
+) -> None:
+    robot, wizard = robot_of(trained), wizard_of(trained)
+    dialog = robot.open_dialog(mode="supervised")
     suggested = dialog["suggestion"]["action"]
-    _supervise(page, {"supervised": True, "countdownMs": 800, "neverAuto": [suggested]})
     open_console(page, trained, dialog["id"])
-    expect(page.locator(".countdown.idle")).to_contain_text("never auto-executed")
-    page.wait_for_timeout(1500)
-    assert robot.next_action(dialog["id"], wait=0) is None
-    expect(page.get_by_role("timer")).to_have_count(0)
+    expect(page.get_by_role("timer")).to_have_attribute("data-action", suggested)
+    page.context.close()  # nobody watches any more
+    pending = wizard.ok("GET", f"/api/v1/dialogs/{dialog['id']}")["pending"]
+    assert pending is not None and pending["deadline"] is not None
+    poll = LongPoll(robot, dialog["id"])
+    action = poll.join()
+    assert action is not None and (action["action"], action["source"]) == (suggested, "policy")
+    assert poll.received_at is not None and poll.received_at >= _deadline_of(pending) - 0.05
 
 
-def test_escape_holds_the_countdown(page: Page, trained: LiveServer) -> None:
-    robot = robot_of(trained)
-    dialog = robot.open_dialog()
-    _supervise(page, {"supervised": True, "countdownMs": 2500, "neverAuto": []})
+def test_escape_holds_the_servers_clock(page: Page, trained: LiveServer) -> None:
+    robot, wizard = robot_of(trained), wizard_of(trained)
+    dialog = robot.open_dialog(mode="supervised")
     open_console(page, trained, dialog["id"])
     expect(page.get_by_role("timer")).to_be_visible()
     page.locator("body").press("Escape")
+    expect(page.get_by_test_id("proposal")).to_have_attribute("data-held", "true")
+    expect(page.get_by_test_id("proposal")).to_contain_text("held")
     expect(page.get_by_role("timer")).to_have_count(0)
-    page.wait_for_timeout(3000)
+    pending = wizard.ok("GET", f"/api/v1/dialogs/{dialog['id']}")["pending"]
+    assert pending["held"] is True and pending["deadline"] is None
+    page.wait_for_timeout(3500)  # past the countdown the server would have run
     assert robot.next_action(dialog["id"], wait=0) is None
+    # The wizard's decision ends the hold: it runs, and it is the turn's label.
+    page.locator(".act-button[data-act='ask_repeat']").first.click()
+    action = robot.next_action(dialog["id"], wait=5)
+    assert action is not None and (action["action"], action["source"]) == ("ask_repeat", "wizard")
 
 
 def test_dagger_policy_turn_the_click_becomes_the_label(page: Page, trained: LiveServer) -> None:

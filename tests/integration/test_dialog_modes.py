@@ -138,6 +138,7 @@ def test_every_event_published_is_a_documented_live_event(
         review = f"/api/v1/review/dialogs/{dialog.json()['id']}/turns/1"
         assert admin.put(f"{review}/label", json={"label": "offer_more"}).is_success
         assert admin.put(f"{review}/exclusion", json={"excluded": True}).is_success
+        assert wizard.patch(url, json={"mode": "wizard"}).is_success
         assert robot.post(f"{url}/end", json={"reason": "test"}).is_success
         version = retrained["version"]
         assert isinstance(version, dict)
@@ -152,3 +153,9 @@ def test_every_event_published_is_a_documented_live_event(
     assert {e.type for e in published} == set(EVENT_TYPES) - {"proposal", "dialog.stale"}
     sources = {e.payload["source"] for e in published if e.type == "decision"}
     assert sources == {"wizard", "policy"}
+    (switch,) = [e for e in published if e.type == "mode"]
+    assert (switch.turn, switch.payload["mode"], switch.payload["previous_mode"]) == (
+        1,
+        "wizard",
+        "autonomous",
+    )

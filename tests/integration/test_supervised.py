@@ -172,6 +172,7 @@ def test_a_hold_stops_the_clock_until_a_decision(trained: Trained) -> None:
     assert held.status_code == 200, held.text
     assert held.json()["pending"]["held"] is True
     assert held.json()["pending"]["waiting_for"] == "wizard"
+    assert held.json()["pending"]["deadline"] is None  # no clock runs while held
     assert api.robot.post(f"{url}/hold", json={"turn": 1}).status_code == 403
     time.sleep(COUNTDOWN + 0.5)
     assert api.robot.get(f"{url}/next-action").status_code == 204  # the deadline passed

@@ -53,6 +53,7 @@ __all__ = [
     "DialogState",
     "Effect",
     "Labelled",
+    "ModeChanged",
     "ObservationStep",
     "Observed",
     "ProposalShown",
@@ -324,6 +325,17 @@ class Labelled(_Event):
 
 
 @dataclass(frozen=True, slots=True)
+class ModeChanged(_Event):
+    """A wizard switched the dialog's mode; it applies from ``turn`` (the current one)."""
+
+    EVENT: ClassVar[str] = "mode"
+    turn: int
+    mode: str
+    beta: float
+    previous_mode: str
+
+
+@dataclass(frozen=True, slots=True)
 class ProposalShown(_Event):
     """supervised: what the current turn waits for (``pending`` of GET /dialogs/{id})."""
 
@@ -351,7 +363,14 @@ class Wake:
 
 
 Announcement = (
-    DialogOpened | SuggestionShown | ActDecided | Observed | DialogEnded | Labelled | ProposalShown
+    DialogOpened
+    | SuggestionShown
+    | ActDecided
+    | Observed
+    | DialogEnded
+    | Labelled
+    | ModeChanged
+    | ProposalShown
 )
 Effect = Announcement | Wake | Scheduled
 
@@ -537,7 +556,8 @@ def pending_of(dialog: DialogState, turn: TurnState | None) -> ProposalShown | N
     if turn.act is not None:
         return None
     suggestion = turn.suggestion or {}
-    deadline = turn.proposal_deadline
+    # A held proposal has no clock: it waits for the wizard (the stored deadline stays, unused).
+    deadline = None if turn.held else turn.proposal_deadline
     return ProposalShown(
         turn.turn,
         suggestion.get("action"),

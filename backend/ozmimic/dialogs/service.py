@@ -441,8 +441,14 @@ class DialogService:
             previous_mode=dialog.mode,
             previous_beta=dialog.beta,
         )
+        previous = dialog.mode
         dialog.mode, dialog.beta = mode, beta
         self.session.flush()
+        self._emit(
+            dialog.id,
+            dialog.robot,
+            [engine.ModeChanged(dialog.current_turn, mode, beta, previous)],
+        )
         current = self.dialogs.turn(dialog.id, dialog.current_turn)
         turn = None if current is None else _turn_state(current)
         if turn is not None and turn.act is None:

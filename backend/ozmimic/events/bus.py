@@ -20,6 +20,7 @@ EVENT_TYPES = (
     "observation",
     "suggestion",
     "proposal",
+    "mode",
     "decision",
     "label",
     "dialog.ended",

@@ -21,6 +21,7 @@ __all__ = [
     "DialogStaleEvent",
     "LabelEvent",
     "LiveEventOut",
+    "ModeEvent",
     "ModelActivatedEvent",
     "ObservationEvent",
     "ProposalEvent",
@@ -148,6 +149,21 @@ class ProposalEvent(_Envelope):
     payload: ProposalPayload | TruncatedPayload
 
 
+class ModePayload(_Payload):
+    mode: Literal["wizard", "dagger", "supervised", "autonomous"] = Field(
+        description="The mode from ``turn`` on"
+    )
+    beta: float = Field(description="dagger's β (the stored value in the other modes)")
+    previous_mode: str = Field(description="The mode before the switch")
+
+
+class ModeEvent(_Envelope):
+    """A wizard switched the dialog's mode (PATCH /api/v1/dialogs/{id}) from ``turn`` on."""
+
+    type: Literal["mode"]
+    payload: ModePayload | TruncatedPayload
+
+
 class DialogStalePayload(_Payload):
     last_activity_at: str = Field(description="RFC 3339: the robot's last request")
     silent_seconds: float = Field(description="How long the robot has been silent")
@@ -182,6 +198,7 @@ class LiveEventOut(
             | LabelEvent
             | DialogEndedEvent
             | ProposalEvent
+            | ModeEvent
             | DialogStaleEvent
             | ModelActivatedEvent,
             Field(discriminator="type"),

@@ -39,9 +39,7 @@ class LabeledDialog:
     user_type: str | None = None
     posteriors: list[Posterior] | None = field(default=None, compare=False, repr=False)
     # Arrays make == ambiguous; like the posteriors, a cache-like view, not compared.
-    shown: list[NDArray[np.float64] | None] | None = field(
-        default=None, repr=False, compare=False
-    )
+    shown: list[NDArray[np.float64] | None] | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not self.excluded:

@@ -83,7 +83,23 @@ describe("adaptEvent", () => {
     expect(activated).toEqual({ type: "model.activated", version: "4" });
     const truncated = adaptEvent({ ...base, type: "observation", payload: { truncated: true } });
     expect(truncated).toEqual({ type: "observation", dialogId: "7", turn: 3, observation: { userActs: [], attention: null }, belief: {}, suggestion: null, done: false });
-    // The service publishes no "mode" event.
-    expect(adaptEvent({ ...base, type: "mode", payload: { mode: "dagger" } })).toBeNull();
+    expect(adaptEvent({ ...base, type: "mode", payload: { truncated: true } })).toBeNull();
+    expect(adaptEvent({ ...base, type: "proposal", payload: { truncated: true } })).toBeNull();
+  });
+
+  it("reads a mode switch (β only in dagger) and a proposal's deadline as epoch ms", () => {
+    const mode = adaptEvent({ ...base, type: "mode", payload: { mode: "supervised", beta: 0.5, previous_mode: "wizard" } });
+    expect(mode).toEqual({ type: "mode", dialogId: "7", mode: "supervised", beta: null });
+    const proposal = adaptEvent({
+      ...base,
+      type: "proposal",
+      payload: { action: "present", confidence: 0.8, deadline: "2026-12-24T10:00:03.500000+00:00", held: false, waiting_for: "deadline" },
+    });
+    expect(proposal).toEqual({
+      type: "proposal",
+      dialogId: "7",
+      turn: 3,
+      pending: { turn: 3, action: "present", confidence: 0.8, deadline: Date.UTC(2026, 11, 24, 10, 0, 3, 500), held: false, waitingFor: "deadline" },
+    });
   });
 });

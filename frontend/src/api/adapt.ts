@@ -8,6 +8,7 @@ import type {
   DomainView,
   Mode,
   ObservationView,
+  PendingView,
   RankedAct,
   Source,
   SuggestionView,
@@ -79,6 +80,30 @@ export function adaptTurn(t: WireTurn): TurnView {
   };
 }
 
+const instant = (v: unknown): number | null => {
+  if (typeof v !== "string") return null;
+  const at = Date.parse(v);
+  return Number.isFinite(at) ? at : null;
+};
+
+const WAITING_FOR: readonly PendingView["waitingFor"][] = ["deadline", "confirmation", "wizard"];
+
+/** The server's proposal (`pending` of a dialog or a `proposal` event's payload). */
+export function adaptPending(
+  turn: number,
+  p: { action?: string | null; confidence?: number | null; deadline?: string | null; held?: boolean; waiting_for?: string },
+): PendingView {
+  const waitingFor = WAITING_FOR.find((w) => w === p.waiting_for) ?? "wizard";
+  return {
+    turn,
+    action: typeof p.action === "string" ? p.action : null,
+    confidence: asNumber(p.confidence),
+    deadline: instant(p.deadline),
+    held: p.held === true,
+    waitingFor,
+  };
+}
+
 export function adaptDialog(d: WireDialogDetail): DialogView {
   return {
     id: String(d.id),
@@ -93,6 +118,7 @@ export function adaptDialog(d: WireDialogDetail): DialogView {
     exhibit: d.exhibit ?? null,
     stale: d.stale === true,
     demo: (d.metadata as Record<string, unknown> | undefined)?.["demo"] === true,
+    pending: d.pending ? adaptPending(d.pending.turn, d.pending) : null,
   };
 }
 
@@ -206,6 +232,18 @@ export function adaptEvent(raw: unknown): ConsoleEvent | null {
         teacherTurn: typeof payload.teacher_turn === "boolean" ? payload.teacher_turn : null,
       };
     }
+    case "proposal": {
+      const payload = full(e.payload);
+      // A truncated proposal says nothing usable: the next reload shows the pending turn.
+      if (!("waiting_for" in payload)) return null;
+      return { type: "proposal", dialogId, turn, pending: adaptPending(turn, payload) };
+    }
+    case "mode": {
+      const payload = full(e.payload);
+      if (!payload.mode) return null;
+      const mode = payload.mode as Mode;
+      return { type: "mode", dialogId, mode, beta: mode === "dagger" ? (asNumber(payload.beta) ?? null) : null };
+    }
     case "model.activated":
       return { type: "model.activated", version: String(full(e.payload).version_id ?? "") };
     default:
@@ -223,6 +261,7 @@ const WIRE_EVENT_NAMES: Record<WireEventType, true> = {
   "dialog.ended": true,
   "dialog.stale": true,
   proposal: true,
+  mode: true,
   "model.activated": true,
 };
 export const WIRE_EVENT_TYPES = Object.keys(WIRE_EVENT_NAMES) as WireEventType[];

@@ -1,6 +1,6 @@
 /** What the console needs from the service, in the console's own vocabulary. */
 import type { QueuedDecision, SendOutcome } from "../state/outbox";
-import type { DialogSummary, DialogView, DomainView, Mode, UnlabeledTurnView } from "../state/types";
+import type { DialogSummary, DialogView, DomainView, Mode, PendingView, UnlabeledTurnView } from "../state/types";
 
 export interface Me {
   name: string;
@@ -45,6 +45,8 @@ export interface ConsoleApi {
   /** The wizard's label (and why) for a turn the console did not decide itself. */
   labelTurn(dialogId: string, turn: number, action: string, reason: string | null): Promise<void>;
   setMode(dialogId: string, mode: Mode, beta: number | null): Promise<void>;
+  /** supervised: stop the server's clock of the turn's proposal; what the turn waits for now. */
+  holdProposal(dialogId: string, turn: number): Promise<PendingView | null>;
   /** The label queue of a dialog: its policy turns nobody has labelled yet. */
   unlabeledTurns(dialogId: string): Promise<UnlabeledTurnView[]>;
   endDialog(dialogId: string, reason: string): Promise<void>;

@@ -4,7 +4,7 @@
  */
 import createClient, { type Middleware } from "openapi-fetch";
 import type { paths } from "./schema";
-import { adaptDialog, adaptDomain, adaptSummary, adaptUnlabeled } from "./adapt";
+import { adaptDialog, adaptDomain, adaptPending, adaptSummary, adaptUnlabeled } from "./adapt";
 import { ApiError, type ConsoleApi, type DemoUserType, type DemoVisitor, type Me } from "./api";
 import type { QueuedDecision, SendOutcome } from "../state/outbox";
 import type { Mode } from "../state/types";
@@ -113,16 +113,20 @@ export function createHttpApi(baseUrl = ""): ConsoleApi {
     },
 
     async setMode(dialogId: string, mode: Mode, beta: number | null) {
-      // Not in the service's schema yet (see docs/console.md): a plain request, so the
-      // console works as soon as the service accepts PATCH /api/v1/dialogs/{id}.
-      const response = await fetch(`${baseUrl}/api/v1/dialogs/${encodeURIComponent(dialogId)}`, {
-        method: "PATCH",
-        credentials: "same-origin",
-        headers: { "Content-Type": "application/json", [CSRF_HEADER]: readCookie(CSRF_COOKIE) ?? "" },
-        body: JSON.stringify(mode === "dagger" ? { mode, beta } : { mode }),
+      const { error, response } = await client.PATCH("/api/v1/dialogs/{dialog_id}", {
+        params: { path: { dialog_id: Number(dialogId) } },
+        body: mode === "dagger" ? { mode, beta } : { mode },
       });
-      if (response.status === 405) throw new ApiError(405, "this server cannot switch a dialog's mode yet");
-      if (!response.ok) throw new ApiError(response.status, messageOf(await response.json().catch(() => null), response.status));
+      if (!response.ok) fail(error, response);
+    },
+
+    async holdProposal(dialogId, turn) {
+      const { data, error, response } = await client.POST("/api/v1/dialogs/{dialog_id}/hold", {
+        params: { path: { dialog_id: Number(dialogId) } },
+        body: { turn },
+      });
+      if (!data) fail(error, response);
+      return data.pending ? adaptPending(data.pending.turn, data.pending) : null;
     },
 
     async unlabeledTurns(dialogId) {

@@ -2068,7 +2068,7 @@ export interface components {
          * LiveEventOut
          * @description One message of the live event stream.
          */
-        LiveEventOut: components["schemas"]["DialogOpenedEvent"] | components["schemas"]["SuggestionEvent"] | components["schemas"]["DecisionEvent"] | components["schemas"]["ObservationEvent"] | components["schemas"]["LabelEvent"] | components["schemas"]["DialogEndedEvent"] | components["schemas"]["ProposalEvent"] | components["schemas"]["DialogStaleEvent"] | components["schemas"]["ModelActivatedEvent"];
+        LiveEventOut: components["schemas"]["DialogOpenedEvent"] | components["schemas"]["SuggestionEvent"] | components["schemas"]["DecisionEvent"] | components["schemas"]["ObservationEvent"] | components["schemas"]["LabelEvent"] | components["schemas"]["DialogEndedEvent"] | components["schemas"]["ProposalEvent"] | components["schemas"]["ModeEvent"] | components["schemas"]["DialogStaleEvent"] | components["schemas"]["ModelActivatedEvent"];
         /** LoginRequest */
         LoginRequest: {
             /** Password */
@@ -2101,6 +2101,63 @@ export interface components {
              * @enum {string}
              */
             role: "robot" | "wizard" | "researcher" | "admin";
+        };
+        /**
+         * ModeEvent
+         * @description A wizard switched the dialog's mode (PATCH /api/v1/dialogs/{id}) from ``turn`` on.
+         */
+        ModeEvent: {
+            /**
+             * At
+             * @description When it was published (Unix time, seconds)
+             */
+            at: number;
+            /**
+             * Dialog Id
+             * @description The dialog it is about (null: none)
+             */
+            dialog_id: number | null;
+            /**
+             * Id
+             * @description `<boot>-<sequence>`; resume after it with Last-Event-ID
+             */
+            id: string;
+            /** Payload */
+            payload: components["schemas"]["ModePayload"] | components["schemas"]["TruncatedPayload"];
+            /**
+             * Robot
+             * @description The dialog's robot (null: none)
+             */
+            robot: string | null;
+            /**
+             * Turn
+             * @description The turn it is about (null: none)
+             */
+            turn: number | null;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "mode";
+        };
+        /** ModePayload */
+        ModePayload: {
+            /**
+             * Beta
+             * @description dagger's β (the stored value in the other modes)
+             */
+            beta: number;
+            /**
+             * Mode
+             * @description The mode from ``turn`` on
+             * @enum {string}
+             */
+            mode: "wizard" | "dagger" | "supervised" | "autonomous";
+            /**
+             * Previous Mode
+             * @description The mode before the switch
+             */
+            previous_mode: string;
         };
         /**
          * ModelActivatedEvent

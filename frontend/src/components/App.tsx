@@ -199,7 +199,7 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
 
   /** The click: optimistic state first (rendered in this frame), then the outbox sends it. */
   const decide = useCallback(
-    (button: PanelButtonView, auto: boolean) => {
+    (button: PanelButtonView) => {
       const current = stateRef.current;
       const dialog = current.dialog;
       if (!dialog || !canDecide(current)) return;
@@ -208,8 +208,9 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
         type: "clicked",
         click: { key, turn: dialog.turn, action: button.act, speechAct: button.id, suggested: dialog.suggestion?.action ?? null },
       });
-      const accept = !auto && button.act === dialog.suggestion?.action;
-      outbox.submit({ dialogId: dialog.id, turn: dialog.turn, action: button.act, speechAct: button.id, reason: null, auto, accept }, key);
+      // Picking the suggested act is an explicit accept (in supervised mode: the confirmation).
+      const accept = button.act === dialog.suggestion?.action;
+      outbox.submit({ dialogId: dialog.id, turn: dialog.turn, action: button.act, speechAct: button.id, reason: null, accept }, key);
       setQueued(outbox.pending().length);
     },
     [outbox],
@@ -240,6 +241,18 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
       );
     },
     [api, loadSelected],
+  );
+
+  const hold = useCallback(
+    (turn: number) => {
+      const dialog = stateRef.current.dialog;
+      if (!dialog) return;
+      api.holdProposal(dialog.id, turn).then(
+        (pending) => pending && dispatch({ type: "event", event: { type: "proposal", dialogId: dialog.id, turn, pending } }),
+        (err: unknown) => setNotice(`Not held: ${err instanceof Error ? err.message : String(err)}`),
+      );
+    },
+    [api],
   );
 
   const labelQueued = useCallback(
@@ -321,6 +334,7 @@ function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () 
           onDecide={decide}
           onReason={giveReason}
           onMode={changeMode}
+          onHold={hold}
           queue={queue}
           onLabelQueued={labelQueued}
           onEnd={(reason) => selected && endDialog(selected, reason)}

@@ -1,17 +1,12 @@
 import { useCallback, useEffect, useMemo, useRef, useState } from "preact/hooks";
 import type { ConnectionState } from "../api/live";
-import {
-  autonomyStorageKey,
-  loadAutonomySettings,
-  planCountdown,
-  type AutonomySettings,
-} from "../state/autonomy";
+import { currentPending } from "../state/supervision";
 import { canDecide, currentTurn, type DialogConsoleState } from "../state/dialogState";
 import { commandForKey, keyTargetOf } from "../state/keys";
 import { defaultButton, saidSentences, shortcutMap } from "../state/panel";
 import type { Belief, DomainView, Mode, PanelButtonView, UnlabeledTurnView } from "../state/types";
 import { LabelQueue } from "./LabelQueue";
-import { AutonomySettingsForm, Countdown } from "./Autonomy";
+import { ServerCountdown } from "./Supervision";
 import { KeyMap } from "./KeyMap";
 import { BeliefBars } from "./BeliefBars";
 import { BeliefTrajectory } from "./BeliefTrajectory";
@@ -29,7 +24,9 @@ export interface DialogConsoleProps {
   notice: string | null;
   /** Only wizards (and admins) decide; a researcher's console watches. */
   canAct: boolean;
-  onDecide: (button: PanelButtonView, auto: boolean) => void;
+  onDecide: (button: PanelButtonView) => void;
+  /** supervised: stop the server's clock of this turn's proposal. */
+  onHold: (turn: number) => void;
   onReason: (reason: string) => void;
   onMode: (mode: Mode, beta: number | null) => void;
   /** Policy turns of this dialog nobody has labelled yet. */
@@ -50,6 +47,7 @@ export function DialogConsole({
   onDecide,
   onReason,
   onMode,
+  onHold,
   queue,
   onLabelQueued,
   onEnd,
@@ -57,28 +55,12 @@ export function DialogConsole({
 }: DialogConsoleProps) {
   const dialog = state.dialog;
   const keys = useMemo(() => shortcutMap(domain), [domain]);
-  const [settings, setSettings] = useState<AutonomySettings>(() =>
-    loadAutonomySettings(localStorage.getItem(autonomyStorageKey), domain.endAct),
-  );
-  const [cancelledTurn, setCancelledTurn] = useState<number | null>(null);
-  // When the suggestion for the current turn was first shown: the countdown starts there.
-  const shownAt = useRef<{ key: string; at: number } | null>(null);
-  const turnKey = dialog ? `${dialog.id}:${dialog.turn}:${dialog.suggestion?.action ?? ""}` : "";
-  if (shownAt.current?.key !== turnKey) shownAt.current = { key: turnKey, at: Date.now() };
-
-  const plan = canAct
-    ? planCountdown(dialog, state.click, settings, shownAt.current.at, cancelledTurn)
-    : ({ none: "off" } as const);
-  // Sentences said in this dialog are marked; Enter and the countdown send an unsaid one.
+  const pending = currentPending(dialog);
+  // Sentences said in this dialog are marked; Enter sends an unsaid one.
   const said = useMemo(() => saidSentences(dialog?.turns ?? []), [dialog?.turns]);
   const saidRef = useRef(said);
   saidRef.current = said;
   const firstButtonOf = useCallback((act: string) => defaultButton(domain.panel, act, saidRef.current), [domain]);
-
-  const saveSettings = (next: AutonomySettings) => {
-    setSettings(next);
-    localStorage.setItem(autonomyStorageKey, JSON.stringify(next));
-  };
 
   const [keysShown, setKeysShown] = useState(false);
   const keysShownRef = useRef(keysShown);
@@ -126,9 +108,11 @@ export function DialogConsole({
           setKeysShown(command.kind === "showKeys");
           if (command.kind === "closeKeys") panelRef.current?.focus({ preventScroll: true });
           return;
-        case "hold":
-          if (current && canAct) setCancelledTurn(current.turn);
+        case "hold": {
+          const proposal = currentPending(current);
+          if (proposal && canAct && proposal.deadline !== null && !proposal.held) onHold(proposal.turn);
           return;
+        }
         case "swallow":
           if (current && canAct) e.preventDefault();
           return;
@@ -137,20 +121,20 @@ export function DialogConsole({
           // Ours even when there is nothing to accept: a focused button must not be re-clicked.
           e.preventDefault();
           const suggested = current.suggestion && firstButtonOf(current.suggestion.action);
-          if (suggested && canDecide(stateRef.current)) onDecide(suggested, false);
+          if (suggested && canDecide(stateRef.current)) onDecide(suggested);
           return;
         }
         case "button":
           if (!current || !canAct) return;
           e.preventDefault();
-          if (canDecide(stateRef.current)) onDecide(command.button, false);
+          if (canDecide(stateRef.current)) onDecide(command.button);
           return;
       }
     };
     // Capture: the console sees the key before the focused element acts on it.
     window.addEventListener("keydown", onKey, true);
     return () => window.removeEventListener("keydown", onKey, true);
-  }, [keys, onDecide, firstButtonOf, canAct, onLabelQueued]);
+  }, [keys, onDecide, onHold, firstButtonOf, canAct, onLabelQueued]);
 
   const keyMap = keysShown && <KeyMap groups={domain.panel} onClose={() => setKeysShown(false)} />;
 
@@ -256,22 +240,11 @@ export function DialogConsole({
             />
           )}
         </SuggestionBox>
-        <div class="autonomy">
-          {"deadline" in plan ? (
-            <Countdown
-              key={`${plan.dialogId}:${plan.turn}`}
-              plan={plan}
-              onCancel={() => setCancelledTurn(plan.turn)}
-              onExpire={() => {
-                const button = firstButtonOf(plan.action);
-                if (button && canDecide(stateRef.current)) onDecide(button, true);
-              }}
-            />
-          ) : settings.supervised ? (
-            <div class="countdown idle">{plan.none === "never-auto" ? "suggestion needs a click (never auto-executed)" : ""}</div>
-          ) : null}
-          <AutonomySettingsForm settings={settings} acts={domain.systemActs} onChange={saveSettings} />
-        </div>
+        {pending && (
+          <div class="autonomy" aria-label="Supervised">
+            <ServerCountdown pending={pending} canAct={canAct} onHold={() => onHold(pending.turn)} />
+          </div>
+        )}
       </div>
       {canAct && (
         // Space is reserved for the prompt, so it never pushes the panel down.
@@ -292,7 +265,7 @@ export function DialogConsole({
         enterButton={canAct && canDecide(state) ? (enterButton?.id ?? null) : null}
         panelRef={panelRef}
         said={said}
-        onDecide={(b) => onDecide(b, false)}
+        onDecide={(b) => onDecide(b)}
       />
       {(queue.length > 0 || dialog.mode !== "wizard") && (
         <LabelQueue items={queue} domain={domain} queueRef={queueRef} onLabel={onLabelQueued} />

@@ -1,7 +1,15 @@
 import { useEffect, useState } from "preact/hooks";
 import { MODES, type Mode } from "../state/types";
 
-/** Switch the watched dialog between wizard, dagger (with its β) and autonomous. */
+const MODE_HINTS: Record<Mode, string> = {
+  wizard: "you decide every turn",
+  dagger: "a β coin decides whether your click or the policy's act runs; every click is a label",
+  supervised: "the server runs the policy's proposal at its deadline unless you decide or hold first",
+  autonomous: "the policy decides every turn",
+};
+
+/** Switch the watched dialog between wizard, dagger (with its β), supervised (the server
+ * proposes the policy's act and commits it at a deadline) and autonomous. */
 export function ModeSwitch({
   mode,
   beta,
@@ -24,7 +32,8 @@ export function ModeSwitch({
           class={m === mode ? "mode active" : "mode"}
           aria-pressed={m === mode}
           disabled={disabled}
-          onClick={() => onChange(m, m === "dagger" ? draftBeta : null)}
+          title={MODE_HINTS[m]}
+          onClick={() => m !== mode && onChange(m, m === "dagger" ? draftBeta : null)}
         >
           {m}
         </button>

@@ -12,6 +12,7 @@ import type {
   SuggestionView,
   TurnView,
 } from "./types";
+import { withProposal } from "./supervision";
 
 /** pending: sent, unanswered; queued: offline, will be sent on reconnect; executed: the act
  * of the turn; labelled: the policy acted (dagger) and the click became the turn's label. */
@@ -141,6 +142,7 @@ function reduceEvent(state: DialogConsoleState, event: ConsoleEvent): DialogCons
   switch (event.type) {
     case "decision":
       next = applyDecision(dialog, event.turn, event.action, event.speechAct, event.source);
+      if (next.pending?.turn === event.turn) next = { ...next, pending: null };
       if (event.label) next = { ...next, turns: withTurn(next.turns, event.turn, { label: event.label }) };
       break;
     case "label":
@@ -162,6 +164,9 @@ function reduceEvent(state: DialogConsoleState, event: ConsoleEvent): DialogCons
           ...(event.teacherTurn !== undefined ? { teacherTurn: event.teacherTurn } : {}),
         }),
       };
+      break;
+    case "proposal":
+      next = withProposal(dialog, event.pending);
       break;
     case "mode":
       next = { ...dialog, mode: event.mode, beta: event.beta };

@@ -16,7 +16,7 @@ export type KeyTarget = "text" | "native" | "other";
 export type KeyCommand =
   /** Send the suggestion's button for the current turn. */
   | { kind: "accept" }
-  /** Stop the supervised-autonomy countdown of this turn (Esc). */
+  /** Hold the server's supervised countdown of this turn (Esc). */
   | { kind: "hold" }
   | { kind: "showKeys" }
   | { kind: "closeKeys" }
@@ -78,7 +78,7 @@ export interface KeyMapEntry {
 export function keyMapEntries(groups: { title: string; buttons: PanelButtonView[] }[]): { title: string; entries: KeyMapEntry[] }[] {
   const general: KeyMapEntry[] = [
     { keys: "Enter", does: "accept the suggestion (sends the highlighted ↵ button), wherever the focus is — except in a text field" },
-    { keys: "Esc", does: "hold the supervised-autonomy countdown of this turn; close this key map" },
+    { keys: "Esc", does: "hold the server's supervised countdown of this turn; close this key map" },
     { keys: HELP_KEY, does: "show or hide this key map" },
   ];
   return [

@@ -32,7 +32,6 @@ const request = (turn: number, action = "present") => ({
   action,
   speechAct: null,
   reason: null,
-  auto: false,
 });
 
 describe("DecisionOutbox", () => {

@@ -17,8 +17,6 @@ export interface DecisionRequest {
   action: string;
   speechAct: string | null;
   reason: string | null;
-  /** The console accepted the suggestion by itself (supervised autonomy countdown). */
-  auto: boolean;
   /** The wizard chose the act the suggestion named (stored with provenance "accept"). */
   accept?: boolean;
 }

@@ -4,8 +4,8 @@
  * small vocabulary instead of on every detail of the wire format.
  */
 
-export type Mode = "wizard" | "dagger" | "autonomous";
-export const MODES: readonly Mode[] = ["wizard", "dagger", "autonomous"];
+export type Mode = "wizard" | "dagger" | "supervised" | "autonomous";
+export const MODES: readonly Mode[] = ["wizard", "dagger", "supervised", "autonomous"];
 
 export type Distribution = Record<string, number>;
 export type Belief = Record<string, Distribution>;
@@ -89,6 +89,18 @@ export interface TurnView {
   teacherTurn: boolean | null;
 }
 
+/** supervised: what the server's current turn waits for (`pending` of the dialog). */
+export interface PendingView {
+  turn: number;
+  /** The proposed act (null: no learned policy yet, the wizard decides). */
+  action: string | null;
+  confidence: number | null;
+  /** When the server commits the proposal (epoch ms; null: no clock runs). */
+  deadline: number | null;
+  held: boolean;
+  waitingFor: "deadline" | "confirmation" | "wizard";
+}
+
 export interface DialogView {
   id: string;
   robot: string;
@@ -106,6 +118,8 @@ export interface DialogView {
   stale?: boolean;
   /** Started by a demo visitor (metadata.demo): the console can stop it. */
   demo?: boolean;
+  /** supervised: the server's proposal for the current turn. */
+  pending?: PendingView | null;
 }
 
 export interface DialogSummary {
@@ -162,5 +176,6 @@ export type ConsoleEvent =
       suggestion: SuggestionView | null;
       teacherTurn?: boolean | null;
     }
+  | { type: "proposal"; dialogId: string; turn: number; pending: PendingView }
   | { type: "mode"; dialogId: string; mode: Mode; beta: number | null }
   | { type: "model.activated"; version: number | string };
