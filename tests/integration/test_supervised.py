@@ -124,6 +124,23 @@ def test_at_the_deadline_the_proposal_reaches_the_robots_long_poll(trained: Trai
     api.robot.post(f"{DIALOGS}/{dialog['id']}/end", json={})
 
 
+def test_proposals_due_together_each_commit_once_at_their_deadlines(trained: Trained) -> None:
+    """Deadlines that cluster (robots that started together) are committed in one pass of
+    the worker: every one reaches its robot, none early, each turn decided once."""
+    api = trained.api
+    dialogs = [_open(api) for _ in range(5)]
+    for dialog in dialogs:
+        polled = api.robot.get(f"{DIALOGS}/{dialog['id']}/next-action", params={"wait": 10})
+        assert polled.status_code == 200, polled.text
+        assert polled.json()["action"] == dialog["pending"]["action"]
+    for dialog in dialogs:
+        turn = _detail(api, dialog["id"])["turns"][0]
+        assert turn["provenance"] == "deadline"
+        decided_at = datetime.fromisoformat(turn["decided_at"]).timestamp()
+        assert decided_at >= _deadline(dialog["pending"])  # never early
+        api.robot.post(f"{DIALOGS}/{dialog['id']}/end", json={})
+
+
 def _other_act(api: Api, act: str) -> str:
     names = [a["name"] for a in api.wizard.get("/api/v1/domain").json()["system_acts"]]
     return next(n for n in names if n not in (act, "end"))

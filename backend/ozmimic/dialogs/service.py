@@ -9,6 +9,7 @@ here; the rules of a turn live in the engine, the queries in the repository.
 
 from __future__ import annotations
 
+import logging
 import secrets
 from collections.abc import Iterable, Mapping
 from datetime import datetime, timedelta
@@ -54,18 +55,37 @@ from ozmimic.errors import Conflict, Forbidden, NotFound
 from ozmimic.models import Dialog, Turn
 from ozmimic.runtime import Runtime
 
+log = logging.getLogger("ozmimic.deadlines")
+
 SYSTEM = Principal(kind="system", id=0, name="deadlines", role="admin")
 
 
 def commit_due_proposals(runtime: Runtime, limit: int) -> int:
-    """Commit every supervised proposal whose deadline has come, one transaction each."""
+    """Commit every supervised proposal whose deadline has come.
+
+    All due proposals go in one write transaction: deadlines cluster (robots that started
+    together), and one transaction per proposal made the last of a cluster wait for the
+    writer once per proposal before it (p99 far from its deadline). Should the batch fail
+    (a broken row), each proposal is retried alone so the others still run."""
     with runtime.read_sessionmaker() as session:
         due = DialogRepository(session).due_dialogs(utcnow(), limit)
+    if not due:
+        return 0
+    try:
+        with runtime.sessionmaker.begin() as session:
+            service = DialogService(session, runtime, SYSTEM)
+            return sum(service.commit_due(dialog_id) for dialog_id in due)
+    except Exception:
+        if len(due) == 1:
+            raise
+        log.exception("committing %d due proposals together failed; one at a time", len(due))
     committed = 0
     for dialog_id in due:
-        with runtime.sessionmaker.begin() as session:
-            if DialogService(session, runtime, SYSTEM).commit_due(dialog_id):
-                committed += 1
+        try:
+            with runtime.sessionmaker.begin() as session:
+                committed += DialogService(session, runtime, SYSTEM).commit_due(dialog_id)
+        except Exception:
+            log.exception("committing the due proposal of dialog %d failed", dialog_id)
     return committed
 
 
