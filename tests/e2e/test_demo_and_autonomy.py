@@ -122,3 +122,32 @@ def test_dagger_policy_turn_the_click_becomes_the_label(page: Page, trained: Liv
     expect(page.locator(f".act-button[data-act='{other}'][data-status='labelled']")).to_be_visible()
     turn = wizard.ok("GET", f"/api/v1/dialogs/{dialog['id']}")["turns"][0]
     assert (turn["act"], turn["source"], turn["label"]) == (suggested, "policy", other)
+
+
+def test_switching_to_autonomous_takes_the_waiting_turn_and_replay_shows_each_turns_mode(
+    page: Page, trained: LiveServer
+) -> None:
+    """The mode switch acts on the turn the robot waits for (its long-poll returns the
+    policy's act at once); the list shows the current mode, the replay each turn's own."""
+    robot = robot_of(trained)
+    dialog = robot.open_dialog()
+    open_console(page, trained, dialog["id"])
+    page.locator("body").press("Enter")  # turn 1: the wizard accepts the suggestion
+    first = robot.next_action(dialog["id"], wait=5)
+    assert first is not None and first["source"] == "wizard"
+    robot.observe(dialog["id"], 1, user_act="affirm", attention=True)
+    expect(page.get_by_test_id("turn")).to_have_text("turn 2")
+
+    poll = LongPoll(robot, dialog["id"])
+    page.get_by_role("button", name="autonomous", exact=True).click()
+    second = poll.join()
+    assert second is not None and (second["turn"], second["source"]) == (2, "policy")
+    expect(page.locator(f".dialog-list [data-dialog='{dialog['id']}']")).to_contain_text(
+        "autonomous"
+    )
+
+    page.goto(f"{trained.url}/#/workbench/dialogs/{dialog['id']}")
+    provenance = page.locator(".wb-turns tr[data-turn] [data-testid=provenance]")
+    expect(provenance).to_have_count(2)
+    expect(provenance.nth(0)).to_have_text("accept · wizard")
+    expect(provenance.nth(1)).to_have_text("policy · autonomous")

@@ -189,7 +189,11 @@ function TurnRow(props: {
       <tr data-turn={t.turn} class={t.excluded ? "excluded" : ""}>
         <td>{t.turn}</td>
         <td>
-          <code>{t.act ?? "…"}</code> <span class="muted">{t.source ?? ""}</span>
+          <code>{t.act ?? "…"}</code>{" "}
+          <span class="muted" data-testid="provenance" title="who decided · the mode in force when decided">
+            {t.provenance ?? t.source ?? ""}
+            {t.mode ? ` · ${t.mode}` : ""}
+          </span>
         </td>
         <td>{observationText(t.observation)}</td>
         <td>{suggestion}</td>
