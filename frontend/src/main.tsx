@@ -1,6 +1,6 @@
 import { render } from "preact";
-import { createHttpApi } from "./api/http";
-import { App } from "./components/App";
+import { createHttpApi } from "./console/httpApi";
+import { App } from "./console/Console";
 import "./styles.css";
 
 const root = document.getElementById("app");

@@ -14,7 +14,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 FRONTEND = ROOT / "frontend"
 SNAPSHOT = FRONTEND / "openapi.json"
-SCHEMA_TS = FRONTEND / "src" / "api" / "schema.d.ts"
+SCHEMA_TS = FRONTEND / "src" / "shared" / "api" / "schema.d.ts"
 NODE_MODULES = FRONTEND / "node_modules"
 OPENAPI_TYPESCRIPT = NODE_MODULES / ".bin" / "openapi-typescript"
 
@@ -60,7 +60,7 @@ def test_committed_openapi_snapshot_matches_the_running_code() -> None:
     current = console_openapi()
     assert committed == current, (
         "frontend/openapi.json is stale: run `cd frontend && npm run gen:api` and commit "
-        "openapi.json and src/api/schema.d.ts"
+        "openapi.json and src/shared/api/schema.d.ts"
     )
 
 
@@ -75,5 +75,5 @@ def test_committed_typescript_client_matches_the_snapshot(tmp_path: Path, npm: s
         generated,
     )
     assert generated.read_text() == SCHEMA_TS.read_text(), (
-        "src/api/schema.d.ts is stale: run `cd frontend && npm run gen:api`"
+        "src/shared/api/schema.d.ts is stale: run `cd frontend && npm run gen:api`"
     )

@@ -1,5 +1,5 @@
 import { useState } from "preact/hooks";
-import type { ConsoleApi, Me } from "../api/api";
+import type { ConsoleApi, Me } from "../console/api";
 
 export function LoginForm({ api, onLogin }: { api: ConsoleApi; onLogin: (me: Me) => void }) {
   const [username, setUsername] = useState("");

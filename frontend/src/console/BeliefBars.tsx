@@ -1,4 +1,4 @@
-import type { Belief, VariableView } from "../state/types";
+import type { Belief, VariableView } from "./types";
 
 const GROUPS: { prefix: string; title: string }[] = [
   { prefix: "g_", title: "goals g" },

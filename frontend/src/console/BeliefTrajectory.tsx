@@ -1,6 +1,6 @@
 import { useEffect, useRef } from "preact/hooks";
-import { BeliefChart, GOAL_SERIES, trajectoryData } from "../charts/beliefChart";
-import type { Belief, DialogView } from "../state/types";
+import { BeliefChart, GOAL_SERIES, trajectoryData } from "./beliefChart";
+import type { Belief, DialogView } from "./types";
 
 /** Thin wrapper: mounts a BeliefChart and feeds it the dialog's belief history. */
 export function BeliefTrajectory({ dialog, initial }: { dialog: DialogView; initial: Belief | null }) {

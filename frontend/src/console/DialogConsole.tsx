@@ -1,10 +1,10 @@
 import { useCallback, useEffect, useMemo, useRef, useState } from "preact/hooks";
-import type { ConnectionState } from "../api/live";
-import { currentPending } from "../state/supervision";
-import { canDecide, currentTurn, type DialogConsoleState } from "../state/dialogState";
-import { commandForKey, keyTargetOf } from "../state/keys";
-import { defaultButton, saidSentences, shortcutMap } from "../state/panel";
-import type { Belief, DomainView, Mode, PanelButtonView, UnlabeledTurnView } from "../state/types";
+import type { ConnectionState } from "./live";
+import { currentPending } from "./supervisionModel";
+import { canDecide, currentTurn, type DialogConsoleState } from "./dialogState";
+import { commandForKey, keyTargetOf } from "./keys";
+import { defaultButton, saidSentences, shortcutMap } from "./panelModel";
+import type { Belief, DomainView, Mode, PanelButtonView, UnlabeledTurnView } from "./types";
 import { LabelQueue } from "./LabelQueue";
 import { ServerCountdown } from "./Supervision";
 import { KeyMap } from "./KeyMap";

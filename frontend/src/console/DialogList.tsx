@@ -1,6 +1,6 @@
 import { useState } from "preact/hooks";
-import { DEMO_USER_LABELS, DEMO_USER_TYPES, type ConsoleApi, type DemoUserType, type DemoVisitor } from "../api/api";
-import type { DialogSummary } from "../state/types";
+import { DEMO_USER_LABELS, DEMO_USER_TYPES, type ConsoleApi, type DemoUserType, type DemoVisitor } from "./api";
+import type { DialogSummary } from "./types";
 
 /** Robots and their open dialogs, live; several consoles may each watch another one. */
 export function DialogList({

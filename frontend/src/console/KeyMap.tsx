@@ -1,6 +1,6 @@
 import { useEffect, useRef } from "preact/hooks";
-import { keyMapEntries } from "../state/keys";
-import type { PanelGroupView } from "../state/types";
+import { keyMapEntries } from "./keys";
+import type { PanelGroupView } from "./types";
 
 /** The `?` overlay: every key of the console and of this domain's panel. */
 export function KeyMap({ groups, onClose }: { groups: PanelGroupView[]; onClose: () => void }) {

@@ -1,5 +1,5 @@
 import type { RefObject } from "preact";
-import type { Belief, DomainView, UnlabeledTurnView } from "../state/types";
+import type { Belief, DomainView, UnlabeledTurnView } from "./types";
 
 const pct = (p: number) => `${(p * 100).toFixed(0)}%`;
 

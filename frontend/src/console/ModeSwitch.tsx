@@ -1,5 +1,5 @@
 import { useEffect, useState } from "preact/hooks";
-import { MODES, type Mode } from "../state/types";
+import { MODES, type Mode } from "./types";
 
 const MODE_HINTS: Record<Mode, string> = {
   wizard: "you decide every turn",

@@ -1,6 +1,6 @@
 import { useEffect, useState } from "preact/hooks";
-import { REASON_TEXT_MAX, composeReason, splitReason } from "../state/reasons";
-import { OVERRIDE_REASONS } from "../state/types";
+import { REASON_TEXT_MAX, composeReason, splitReason } from "./reasons";
+import { OVERRIDE_REASONS } from "./types";
 
 export interface OverrideView {
   turn: number;

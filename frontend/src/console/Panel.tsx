@@ -1,8 +1,8 @@
 import type { RefObject } from "preact";
 import { memo } from "preact/compat";
-import type { Click } from "../state/dialogState";
-import { rankOf } from "../state/panel";
-import type { PanelButtonView, PanelGroupView, SuggestionView } from "../state/types";
+import type { Click } from "./dialogState";
+import { rankOf } from "./panelModel";
+import type { PanelButtonView, PanelGroupView, SuggestionView } from "./types";
 
 export interface PanelProps {
   groups: PanelGroupView[];

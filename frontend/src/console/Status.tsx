@@ -1,8 +1,8 @@
 import type { ComponentChildren } from "preact";
-import type { ConnectionState } from "../api/live";
-import { actLabel, topAlternatives } from "../state/panel";
-import { lastHeard } from "../state/timeline";
-import type { DialogView, DomainView, PanelButtonView, SuggestionView } from "../state/types";
+import type { ConnectionState } from "./live";
+import { actLabel, topAlternatives } from "./panelModel";
+import { lastHeard } from "./timelineModel";
+import type { DialogView, DomainView, PanelButtonView, SuggestionView } from "./types";
 
 const pct = (p: number) => `${(p * 100).toFixed(0)}%`;
 

@@ -1,6 +1,6 @@
 import { useEffect, useState } from "preact/hooks";
-import { pendingText, remainingMs } from "../state/supervision";
-import type { PendingView } from "../state/types";
+import { pendingText, remainingMs } from "./supervisionModel";
+import type { PendingView } from "./types";
 
 /** The server's proposal for this turn and its clock. The server commits it at the deadline
  * whether or not this console is open; the timer here only shows the time left. */

@@ -1,5 +1,5 @@
-import { timelineRows } from "../state/timeline";
-import type { DialogView } from "../state/types";
+import { timelineRows } from "./timelineModel";
+import type { DialogView } from "./types";
 
 const pct = (p: number | null) => (p === null ? "" : `${(p * 100).toFixed(0)}%`);
 

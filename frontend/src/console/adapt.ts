@@ -1,5 +1,5 @@
 /** Wire format (generated from the service's OpenAPI schema) → the console's view types. */
-import type { components } from "./schema";
+import type { components } from "../shared/api/schema";
 import type {
   Belief,
   ConsoleEvent,
@@ -14,7 +14,7 @@ import type {
   SuggestionView,
   TurnView,
   UnlabeledTurnView,
-} from "../state/types";
+} from "./types";
 
 type Schemas = components["schemas"];
 export type WireDialog = Schemas["DialogOut"];

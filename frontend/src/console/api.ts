@@ -1,6 +1,6 @@
 /** What the console needs from the service, in the console's own vocabulary. */
-import type { QueuedDecision, SendOutcome } from "../state/outbox";
-import type { DialogSummary, DialogView, DomainView, Mode, PendingView, UnlabeledTurnView } from "../state/types";
+import type { QueuedDecision, SendOutcome } from "./outbox";
+import type { DialogSummary, DialogView, DomainView, Mode, PendingView, UnlabeledTurnView } from "./types";
 
 export interface Me {
   name: string;

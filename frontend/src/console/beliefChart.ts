@@ -5,7 +5,7 @@
  */
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
-import type { DialogView } from "../state/types";
+import type { DialogView } from "./types";
 
 export interface TrajectorySeries {
   label: string;

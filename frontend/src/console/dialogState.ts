@@ -12,7 +12,7 @@ import type {
   SuggestionView,
   TurnView,
 } from "./types";
-import { withProposal } from "./supervision";
+import { withProposal } from "./supervisionModel";
 
 /** pending: sent, unanswered; queued: offline, will be sent on reconnect; executed: the act
  * of the turn; labelled: the policy acted (dagger) and the click became the turn's label. */

@@ -3,11 +3,11 @@
  * header every state-changing cookie request needs (double submit: read from its cookie).
  */
 import createClient, { type Middleware } from "openapi-fetch";
-import type { paths } from "./schema";
+import type { paths } from "../shared/api/schema";
 import { adaptDialog, adaptDomain, adaptPending, adaptSummary, adaptUnlabeled } from "./adapt";
 import { ApiError, type ConsoleApi, type DemoUserType, type DemoVisitor, type Me } from "./api";
-import type { QueuedDecision, SendOutcome } from "../state/outbox";
-import type { Mode } from "../state/types";
+import type { QueuedDecision, SendOutcome } from "./outbox";
+import type { Mode } from "./types";
 
 const CSRF_COOKIE = "ozmimic_csrf";
 const CSRF_HEADER = "X-CSRF-Token";

@@ -1,6 +1,6 @@
 import { describe, expect, it } from "vitest";
 import { commandForKey, keyMapEntries, type KeyPress } from "./keys";
-import { shortcutMap } from "./panel";
+import { shortcutMap } from "./panelModel";
 import type { PanelGroupView } from "./types";
 
 const groups: PanelGroupView[] = [

@@ -7,7 +7,7 @@
  * (where Enter submits what was typed) and the page header (log out, workbench link) keep
  * the browser's meaning of Enter.
  */
-import { buttonForKey } from "./panel";
+import { buttonForKey } from "./panelModel";
 import type { PanelButtonView } from "./types";
 
 /** Where the key went: a text field, the header's controls, or anywhere else. */

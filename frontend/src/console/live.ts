@@ -4,7 +4,7 @@
  * (the browser's own retry is slow and stops on a 5xx). Every (re)open calls `onOpen`, where
  * the console reloads what it may have missed and flushes its queued decisions.
  */
-import { reconnectDelay } from "../state/backoff";
+import { reconnectDelay } from "./backoff";
 import { WIRE_EVENT_TYPES } from "./adapt";
 
 export type ConnectionState = "connecting" | "online" | "offline";

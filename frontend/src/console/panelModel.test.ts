@@ -1,6 +1,6 @@
 import { describe, expect, it } from "vitest";
-import { assignShortcuts, buttonForKey, rankOf, shortcutMap } from "./panel";
-import { timelineRows } from "./timeline";
+import { assignShortcuts, buttonForKey, rankOf, shortcutMap } from "./panelModel";
+import { timelineRows } from "./timelineModel";
 import { openDialog, suggestion } from "./fixtures.test-helpers";
 import type { DomainView } from "./types";
 

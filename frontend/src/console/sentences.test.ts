@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { defaultButton, saidSentences } from "./panel";
+import { defaultButton, saidSentences } from "./panelModel";
 
 const groups = [
   {

@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { currentPending, pendingText, remainingMs, withProposal } from "./supervision";
+import { currentPending, pendingText, remainingMs, withProposal } from "./supervisionModel";
 import { openDialog } from "./fixtures.test-helpers";
 import type { PendingView } from "./types";
 

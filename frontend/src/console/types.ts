@@ -1,5 +1,5 @@
 /**
- * The console's own view of the service's data. The API adapter (src/api/adapt.ts) maps the
+ * The console's own view of the service's data. The API adapter (adapt.ts) maps the
  * generated OpenAPI types onto these, so the state logic and the components depend on one
  * small vocabulary instead of on every detail of the wire format.
  */

@@ -1,5 +1,5 @@
 import { useEffect, useState } from "preact/hooks";
-import type { ModelVersion, ReviewClient, VersionComparison } from "./client";
+import type { ModelVersion, ReviewClient, VersionComparison } from "./reviewApi";
 import { actDifferences, defaultPair, signed } from "./compare";
 import { Table3 } from "./Table3";
 import { VersionPicker } from "./VersionPicker";

@@ -1,5 +1,5 @@
 import { useEffect, useMemo, useState } from "preact/hooks";
-import type { AccuracyHistory, Agreement, ImportResult, InterventionHistory, ModelVersion, ParameterHistory, ReviewClient, VersionMetrics } from "./client";
+import type { AccuracyHistory, Agreement, ImportResult, InterventionHistory, ModelVersion, ParameterHistory, ReviewClient, VersionMetrics } from "./reviewApi";
 import { KAPPA_FORMULA, kappaSummary, kappaUndefinedBecause } from "./agreement";
 import { LineChartView } from "./LineChartView";
 import { versionColumns } from "./series";

@@ -1,5 +1,5 @@
 import { useCallback, useEffect, useMemo, useState } from "preact/hooks";
-import type { DialogRow, ModelVersion, ReviewClient } from "./client";
+import type { DialogRow, ModelVersion, ReviewClient } from "./reviewApi";
 import { EMPTY_FILTERS, apiQuery, browseStateFromQuery, queryOfBrowseState, resultCount, type BrowseState, type Filters } from "./filters";
 import { workbenchHash, type WorkbenchQuery } from "./routes";
 import { VersionPicker } from "./VersionPicker";

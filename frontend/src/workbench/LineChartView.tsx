@@ -1,6 +1,6 @@
 import { useEffect, useRef } from "preact/hooks";
 import type uPlot from "uplot";
-import { LineChart, type LineChartOptions } from "./lineChart";
+import { LineChart, type LineChartOptions } from "../shared/charts/lineChart";
 
 /** Mounts a LineChart; a new set of series labels makes a new chart. */
 export function LineChartView({

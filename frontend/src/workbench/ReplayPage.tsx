@@ -1,5 +1,5 @@
 import { useCallback, useEffect, useMemo, useState } from "preact/hooks";
-import type { AnnotationEvent, Counterfactual, ModelVersion, Replay, ReplayTurn, ReviewClient } from "./client";
+import type { AnnotationEvent, Counterfactual, ModelVersion, Replay, ReplayTurn, ReviewClient } from "./reviewApi";
 import { LineChartView } from "./LineChartView";
 import { beliefColumns, beliefSpecs, type Belief } from "./series";
 import { newestFirst, versionName } from "./versions";

@@ -1,4 +1,4 @@
-import type { VersionMetrics } from "./client";
+import type { VersionMetrics } from "./reviewApi";
 import { ECE_EXPLAINED, storedCalibration, thetaChoiceOf, thetaName } from "./calibration";
 import { ReliabilityChartView } from "./ReliabilityChartView";
 

@@ -1,4 +1,4 @@
-import type { ModelVersion } from "./client";
+import type { ModelVersion } from "./reviewApi";
 import { newestFirst, versionOption } from "./versions";
 
 /** A model version by id, from the service's list (GET /api/v1/models), the active one marked. */

@@ -1,5 +1,5 @@
 import { useEffect, useMemo, useState } from "preact/hooks";
-import { createReviewClient } from "./client";
+import { createReviewClient } from "./reviewApi";
 import { Dashboard } from "./Dashboard";
 import { DialogBrowser } from "./DialogBrowser";
 import { ReplayPage } from "./ReplayPage";

@@ -1,6 +1,6 @@
 import { describe, expect, it } from "vitest";
 import { kappaSummary, kappaUndefinedBecause } from "./agreement";
-import type { Agreement } from "./client";
+import type { Agreement } from "./reviewApi";
 
 const base: Agreement = { reviewer_a: "a", reviewer_b: "b", kappa: null, n_turns: 1, observed_agreement: 1, labels: ["end"], confusion_matrix: [[1]] };
 

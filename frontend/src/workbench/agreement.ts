@@ -1,5 +1,5 @@
 /** Cohen's κ as the workbench says it, including why it is sometimes undefined. */
-import type { Agreement } from "./client";
+import type { Agreement } from "./reviewApi";
 
 const fixed = (x: number | null | undefined) => (x === null || x === undefined ? "n/a" : x.toFixed(3));
 const turns = (n: number) => `${n} common turn${n === 1 ? "" : "s"}`;

@@ -2,7 +2,7 @@
  * The dialog browser's filters and page as plain data, and their two encodings: the URL
  * (what a reload, the back button and a bookmark keep) and the review API's query.
  */
-import type { BrowseQuery } from "./client";
+import type { BrowseQuery } from "./reviewApi";
 import type { WorkbenchQuery } from "./routes";
 
 export const PAGE_SIZE = 50;

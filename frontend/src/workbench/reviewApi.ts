@@ -3,8 +3,8 @@
  * the same typed openapi-fetch client and CSRF middleware as the console.
  */
 import createClient from "openapi-fetch";
-import type { components, paths } from "../api/schema";
-import { csrf } from "../api/http";
+import type { components, paths } from "../shared/api/schema";
+import { csrf } from "../console/httpApi";
 
 export type Schemas = components["schemas"];
 export type DialogPage = Schemas["DialogPage"];

@@ -1,5 +1,5 @@
 /** Model versions as the workbench names them: always by id ("v3"), the active one marked. */
-import type { ModelVersion } from "./client";
+import type { ModelVersion } from "./reviewApi";
 
 export function versionName(id: number, versions: readonly ModelVersion[]): string {
   return versions.find((v) => v.id === id)?.active ? `v${id} (active)` : `v${id}`;

@@ -5,7 +5,7 @@
  */
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
-import { seriesStyles } from "./series";
+import { seriesStyles } from "../../workbench/series";
 
 export interface LineChartOptions {
   xLabel: string;
