@@ -1,7 +1,11 @@
 import { render } from "preact";
-import { createHttpApi } from "./console/httpApi";
+import { createConsoleApi } from "./console/httpApi";
 import { App } from "./console/Console";
+import { createApiClient } from "./shared/api/client";
+import { createReviewApi } from "./workbench/reviewApi";
 import "./styles.css";
 
+// One HTTP client for the whole app; the console and the workbench call through it.
+const client = createApiClient();
 const root = document.getElementById("app");
-if (root) render(<App api={createHttpApi()} />, root);
+if (root) render(<App api={createConsoleApi(client)} review={createReviewApi(client)} />, root);

@@ -1,6 +1,7 @@
 import { useCallback, useEffect, useMemo, useReducer, useRef, useState } from "preact/hooks";
 import { adaptEvent } from "./adapt";
-import { ApiError, type ConsoleApi, type Me } from "./api";
+import { ApiError } from "../shared/api/client";
+import type { ConsoleApi, Me } from "./api";
 import { LiveStream, type ConnectionState } from "./live";
 import { canDecide, dialogReducer, initialDialogState } from "./dialogState";
 import { DecisionOutbox, newIdempotencyKey } from "./outbox";
@@ -11,6 +12,7 @@ import { DialogConsole } from "./DialogConsole";
 import { LoginForm } from "../app/LoginForm";
 import { ConnectionBadge } from "./Status";
 import { isWorkbenchHash } from "../workbench/routes";
+import type { ReviewApi } from "../workbench/reviewApi";
 import { Workbench } from "../workbench/Workbench";
 
 function dialogFromHash(): string | null {
@@ -18,7 +20,7 @@ function dialogFromHash(): string | null {
   return match?.[1] ?? null;
 }
 
-export function App({ api }: { api: ConsoleApi }) {
+export function App({ api, review }: { api: ConsoleApi; review: ReviewApi }) {
   const [me, setMe] = useState<Me | null | undefined>(undefined);
   useEffect(() => {
     api.me().then(setMe, () => setMe(null));
@@ -26,7 +28,7 @@ export function App({ api }: { api: ConsoleApi }) {
   if (me === undefined) return <p class="loading">Loading…</p>;
   if (me === null) return <LoginForm api={api} onLogin={setMe} />;
   const logout = () => api.logout().finally(() => setMe(null));
-  return <Routed api={api} me={me} onLogout={logout} />;
+  return <Routed api={api} review={review} me={me} onLogout={logout} />;
 }
 
 /** navigator.onLine, following the browser's online/offline events. */
@@ -47,14 +49,14 @@ function useBrowserOnline(): boolean {
 }
 
 /** The researcher's workbench lives under #/workbench; everything else is the console. */
-function Routed({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () => void }) {
+function Routed({ api, review, me, onLogout }: { api: ConsoleApi; review: ReviewApi; me: Me; onLogout: () => void }) {
   const [workbench, setWorkbench] = useState(() => isWorkbenchHash(window.location.hash));
   useEffect(() => {
     const onHash = () => setWorkbench(isWorkbenchHash(window.location.hash));
     window.addEventListener("hashchange", onHash);
     return () => window.removeEventListener("hashchange", onHash);
   }, []);
-  if (workbench) return <Workbench user={me} onLogout={onLogout} />;
+  if (workbench) return <Workbench client={review} user={me} onLogout={onLogout} />;
   return <Console api={api} me={me} onLogout={onLogout} />;
 }
 

@@ -25,15 +25,6 @@ export interface DemoVisitor {
   userType: string;
 }
 
-export class ApiError extends Error {
-  constructor(
-    readonly status: number,
-    message: string,
-  ) {
-    super(message);
-  }
-}
-
 export interface ConsoleApi {
   me(): Promise<Me | null>;
   login(username: string, password: string): Promise<Me>;

@@ -1,54 +1,14 @@
 /**
- * The ConsoleApi over HTTP: the typed openapi-fetch client, the session cookie, and the CSRF
- * header every state-changing cookie request needs (double submit: read from its cookie).
+ * The ConsoleApi over the shared HTTP client (session cookie, CSRF header): the console's
+ * calls, their answers adapted to the console's view types.
  */
-import createClient, { type Middleware } from "openapi-fetch";
-import type { paths } from "../shared/api/schema";
+import { ApiError, fail, messageOf, type ApiClient } from "../shared/api/client";
 import { adaptDialog, adaptDomain, adaptPending, adaptSummary, adaptUnlabeled } from "./adapt";
-import { ApiError, type ConsoleApi, type DemoUserType, type DemoVisitor, type Me } from "./api";
+import type { ConsoleApi, DemoUserType, DemoVisitor, Me } from "./api";
 import type { QueuedDecision, SendOutcome } from "./outbox";
 import type { Mode } from "./types";
 
-const CSRF_COOKIE = "ozmimic_csrf";
-const CSRF_HEADER = "X-CSRF-Token";
-
-function readCookie(name: string): string | null {
-  const prefix = `${name}=`;
-  for (const part of document.cookie.split(";")) {
-    const item = part.trim();
-    if (item.startsWith(prefix)) return decodeURIComponent(item.slice(prefix.length));
-  }
-  return null;
-}
-
-/** Double-submit CSRF header on state-changing cookie requests (the workbench reuses it). */
-export const csrf: Middleware = {
-  onRequest({ request }) {
-    if (request.method !== "GET" && request.method !== "HEAD") {
-      const token = readCookie(CSRF_COOKIE);
-      if (token) request.headers.set(CSRF_HEADER, token);
-    }
-    return request;
-  },
-};
-
-/** The service's error bodies name the problem; show that, not a status code. */
-function messageOf(error: unknown, status: number): string {
-  const body = error as { detail?: unknown; message?: unknown; error?: { message?: unknown } } | undefined;
-  const text = body?.error?.message ?? body?.message ?? body?.detail;
-  if (typeof text === "string") return text;
-  if (text !== undefined) return JSON.stringify(text);
-  return `HTTP ${status}`;
-}
-
-function fail(error: unknown, response: Response): never {
-  throw new ApiError(response.status, messageOf(error, response.status));
-}
-
-export function createHttpApi(baseUrl = ""): ConsoleApi {
-  const client = createClient<paths>({ baseUrl, credentials: "same-origin" });
-  client.use(csrf);
-
+export function createConsoleApi(client: ApiClient): ConsoleApi {
   return {
     async me(): Promise<Me | null> {
       const { data, response } = await client.GET("/api/v1/auth/me");
@@ -173,7 +133,7 @@ export function createHttpApi(baseUrl = ""): ConsoleApi {
     },
 
     eventsUrl() {
-      return `${baseUrl}/api/v1/events`;
+      return `${client.baseUrl}/api/v1/events`;
     },
   };
 }

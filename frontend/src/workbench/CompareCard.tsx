@@ -1,11 +1,11 @@
 import { useEffect, useState } from "preact/hooks";
-import type { ModelVersion, ReviewClient, VersionComparison } from "./reviewApi";
+import type { ModelVersion, ReviewApi, VersionComparison } from "./reviewApi";
 import { actDifferences, defaultPair, signed } from "./compare";
 import { Table3 } from "./Table3";
 import { VersionPicker } from "./VersionPicker";
 
 /** Two versions side by side on the same dialogs: those neither was trained on. */
-export function CompareCard({ client, trained }: { client: ReviewClient; trained: ModelVersion[] }) {
+export function CompareCard({ client, trained }: { client: ReviewApi; trained: ModelVersion[] }) {
   const [pair, setPair] = useState<[number, number] | null>(null);
   const [tag, setTag] = useState("");
   const [result, setResult] = useState<VersionComparison | null>(null);

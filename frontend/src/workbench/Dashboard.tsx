@@ -1,5 +1,5 @@
 import { useEffect, useMemo, useState } from "preact/hooks";
-import type { AccuracyHistory, Agreement, ImportResult, InterventionHistory, ModelVersion, ParameterHistory, ReviewClient, VersionMetrics } from "./reviewApi";
+import type { AccuracyHistory, Agreement, ImportResult, InterventionHistory, ModelVersion, ParameterHistory, ReviewApi, VersionMetrics } from "./reviewApi";
 import { KAPPA_FORMULA, kappaSummary, kappaUndefinedBecause } from "./agreement";
 import { LineChartView } from "./LineChartView";
 import { versionColumns } from "./series";
@@ -11,7 +11,7 @@ import { versionName } from "./versions";
 const LEARNED = ["g_more", "g_quest", "u_more", "u_quest"];
 
 /** The robot's lifetime: Table 3, Fig. 4, Fig. 5, the intervention rate; agreement; export. */
-export function Dashboard({ client }: { client: ReviewClient }) {
+export function Dashboard({ client }: { client: ReviewApi }) {
   const [versions, setVersions] = useState<ModelVersion[]>([]);
   const [notice, setNotice] = useState<string | null>(null);
   const fail = (e: unknown) => setNotice(String(e));
@@ -39,7 +39,7 @@ export function Dashboard({ client }: { client: ReviewClient }) {
   );
 }
 
-type CardProps = { client: ReviewClient; onError: (e: unknown) => void };
+type CardProps = { client: ReviewApi; onError: (e: unknown) => void };
 
 /** Under a version chart: the versions it shows, by id, the active one marked. */
 function VersionsShown({ ids, versions }: { ids: number[]; versions: ModelVersion[] }) {

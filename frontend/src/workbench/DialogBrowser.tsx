@@ -1,5 +1,5 @@
 import { useCallback, useEffect, useMemo, useState } from "preact/hooks";
-import type { DialogRow, ModelVersion, ReviewClient } from "./reviewApi";
+import type { DialogRow, ModelVersion, ReviewApi } from "./reviewApi";
 import { EMPTY_FILTERS, apiQuery, browseStateFromQuery, queryOfBrowseState, resultCount, type BrowseState, type Filters } from "./filters";
 import { workbenchHash, type WorkbenchQuery } from "./routes";
 import { VersionPicker } from "./VersionPicker";
@@ -7,7 +7,7 @@ import { versionName } from "./versions";
 
 /** Every recorded dialog, newest first, filtered; keyset pages ("Older" follows the cursor);
  * filters and page in the URL. */
-export function DialogBrowser({ client, query }: { client: ReviewClient; query: WorkbenchQuery }) {
+export function DialogBrowser({ client, query }: { client: ReviewApi; query: WorkbenchQuery }) {
   // The URL is the one source of the applied filters and the page; the form is a draft.
   const queryKey = JSON.stringify(query);
   const applied = useMemo(() => browseStateFromQuery(query), [queryKey]);

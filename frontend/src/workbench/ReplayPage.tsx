@@ -1,5 +1,5 @@
 import { useCallback, useEffect, useMemo, useState } from "preact/hooks";
-import type { AnnotationEvent, Counterfactual, ModelVersion, Replay, ReplayTurn, ReviewClient } from "./reviewApi";
+import type { AnnotationEvent, Counterfactual, ModelVersion, Replay, ReplayTurn, ReviewApi } from "./reviewApi";
 import { LineChartView } from "./LineChartView";
 import { beliefColumns, beliefSpecs, type Belief } from "./series";
 import { newestFirst, versionName } from "./versions";
@@ -18,7 +18,7 @@ function observationText(o: Record<string, unknown> | null | undefined): string 
 }
 
 /** One dialog turn by turn: belief chart, acts, observations, suggestions, labels, history. */
-export function ReplayPage({ client, dialogId }: { client: ReviewClient; dialogId: number }) {
+export function ReplayPage({ client, dialogId }: { client: ReviewApi; dialogId: number }) {
   const [replay, setReplay] = useState<Replay | null>(null);
   const [acts, setActs] = useState<string[]>([]);
   const [versions, setVersions] = useState<ModelVersion[]>([]);
@@ -171,7 +171,7 @@ function TurnRow(props: {
   dialogId: number;
   turn: ReplayTurn;
   acts: string[];
-  client: ReviewClient;
+  client: ReviewApi;
   counterfactual: string | null;
   onChange: (t: ReplayTurn) => void;
   onError: (e: unknown) => void;

@@ -1,5 +1,5 @@
-import { useEffect, useMemo, useState } from "preact/hooks";
-import { createReviewClient } from "./reviewApi";
+import { useEffect, useState } from "preact/hooks";
+import type { ReviewApi } from "./reviewApi";
 import { Dashboard } from "./Dashboard";
 import { DialogBrowser } from "./DialogBrowser";
 import { ReplayPage } from "./ReplayPage";
@@ -7,8 +7,7 @@ import { parseWorkbenchHash, workbenchHash, type WorkbenchRoute } from "./routes
 import "./workbench.css";
 
 /** The research workbench: browse and replay recorded dialogs, annotate, evaluate, export. */
-export function Workbench({ user, onLogout }: { user: { name: string; role: string }; onLogout: () => void }) {
-  const client = useMemo(() => createReviewClient(), []);
+export function Workbench({ client, user, onLogout }: { client: ReviewApi; user: { name: string; role: string }; onLogout: () => void }) {
   const [route, setRoute] = useState<WorkbenchRoute>(() => parseWorkbenchHash(window.location.hash));
 
   // "Dialogs" leads back to the list as last filtered (the replay's way back, too).

@@ -1,10 +1,9 @@
 /**
- * The workbench's calls to /api/v1/review (and the few console endpoints it reads), through
- * the same typed openapi-fetch client and CSRF middleware as the console.
+ * The workbench's calls to /api/v1/review (and the few other endpoints it reads): functions
+ * over the frontend's one HTTP client, failing with its ApiError.
  */
-import createClient from "openapi-fetch";
+import { unwrap as ok, type ApiClient } from "../shared/api/client";
 import type { components, paths } from "../shared/api/schema";
-import { csrf } from "../console/httpApi";
 
 export type Schemas = components["schemas"];
 export type DialogPage = Schemas["DialogPage"];
@@ -23,23 +22,8 @@ export type ModelVersion = Schemas["ModelVersionInfo"];
 export type ImportResult = Schemas["ImportResult"];
 export type BrowseQuery = NonNullable<paths["/api/v1/review/dialogs"]["get"]["parameters"]["query"]>;
 
-export class ReviewError extends Error {}
-
-function messageOf(error: unknown, status: number): string {
-  const body = error as { message?: unknown; detail?: unknown } | undefined;
-  const text = body?.message ?? body?.detail;
-  return typeof text === "string" ? text : `HTTP ${status}`;
-}
-
-/** Unwraps an openapi-fetch result: the data, or a ReviewError carrying the service's message. */
-function ok<T>(result: { data?: T; error?: unknown; response: Response }): T {
-  if (result.data === undefined) throw new ReviewError(messageOf(result.error, result.response.status));
-  return result.data;
-}
-
-export function createReviewClient(baseUrl = "") {
-  const client = createClient<paths>({ baseUrl, credentials: "same-origin" });
-  client.use(csrf);
+export function createReviewApi(client: ApiClient) {
+  const { baseUrl } = client;
   const dialog = (id: number) => ({ path: { dialog_id: id } });
   return {
     exportUrl: (kind: "dialogs.jsonl" | "turns.csv") => `${baseUrl}/api/v1/review/export/${kind}`,
@@ -136,4 +120,4 @@ export function createReviewClient(baseUrl = "") {
   };
 }
 
-export type ReviewClient = ReturnType<typeof createReviewClient>;
+export type ReviewApi = ReturnType<typeof createReviewApi>;
