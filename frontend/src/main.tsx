@@ -1,6 +1,6 @@
 import { render } from "preact";
 import { createConsoleApi } from "./console/httpApi";
-import { App } from "./console/Console";
+import { App } from "./app/App";
 import { createApiClient } from "./shared/api/client";
 import { createReviewApi } from "./workbench/reviewApi";
 import "./styles.css";

@@ -9,26 +9,11 @@ import { assignShortcuts } from "./panelModel";
 import type { Belief, DialogSummary, DomainView, Mode, PanelButtonView, UnlabeledTurnView } from "./types";
 import { DemoVisitorLauncher, DialogList } from "./DialogList";
 import { DialogConsole } from "./DialogConsole";
-import { LoginForm } from "../app/LoginForm";
 import { ConnectionBadge } from "./Status";
-import { isWorkbenchHash } from "../workbench/routes";
-import type { ReviewApi } from "../workbench/reviewApi";
-import { Workbench } from "../workbench/Workbench";
 
 function dialogFromHash(): string | null {
   const match = /^#\/dialogs\/([^/]+)$/.exec(window.location.hash);
   return match?.[1] ?? null;
-}
-
-export function App({ api, review }: { api: ConsoleApi; review: ReviewApi }) {
-  const [me, setMe] = useState<Me | null | undefined>(undefined);
-  useEffect(() => {
-    api.me().then(setMe, () => setMe(null));
-  }, [api]);
-  if (me === undefined) return <p class="loading">Loading…</p>;
-  if (me === null) return <LoginForm api={api} onLogin={setMe} />;
-  const logout = () => api.logout().finally(() => setMe(null));
-  return <Routed api={api} review={review} me={me} onLogout={logout} />;
 }
 
 /** navigator.onLine, following the browser's online/offline events. */
@@ -48,19 +33,8 @@ function useBrowserOnline(): boolean {
   return online;
 }
 
-/** The researcher's workbench lives under #/workbench; everything else is the console. */
-function Routed({ api, review, me, onLogout }: { api: ConsoleApi; review: ReviewApi; me: Me; onLogout: () => void }) {
-  const [workbench, setWorkbench] = useState(() => isWorkbenchHash(window.location.hash));
-  useEffect(() => {
-    const onHash = () => setWorkbench(isWorkbenchHash(window.location.hash));
-    window.addEventListener("hashchange", onHash);
-    return () => window.removeEventListener("hashchange", onHash);
-  }, []);
-  if (workbench) return <Workbench client={review} user={me} onLogout={onLogout} />;
-  return <Console api={api} me={me} onLogout={onLogout} />;
-}
-
-function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () => void }) {
+/** The wizard's console: the open dialogs, the watched one's panel, live over the event stream. */
+export function Console({ api, me, onLogout }: { api: ConsoleApi; me: Me; onLogout: () => void }) {
   const [domain, setDomain] = useState<DomainView | null>(null);
   const [dialogs, setDialogs] = useState<DialogSummary[]>([]);
   const [selected, setSelected] = useState<string | null>(dialogFromHash);
