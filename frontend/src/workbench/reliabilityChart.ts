@@ -8,7 +8,7 @@
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 import { pointRadius, reliabilityColumns, type Bin } from "./calibration";
-import { seriesStyles } from "./series";
+import { seriesStyles } from "../shared/charts/palette";
 
 export class ReliabilityChart {
   private readonly plot: uPlot;

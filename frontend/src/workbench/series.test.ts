@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { beliefColumns, beliefSpecs, seriesStyles, versionColumns } from "./series";
+import { beliefColumns, beliefSpecs, versionColumns } from "./series";
 
 const b0 = { g_more: { false: 0.5, true: 0.5 }, g_quest: { false: 0.9, true: 0.1 } };
 
@@ -16,13 +16,5 @@ describe("chart columns", () => {
   });
   it("puts version series at the versions' ids, as the rest of the workbench names them", () => {
     expect(versionColumns([2, 5, 9], [{ values: [0.1, null, 0.3] }])).toEqual([[2, 5, 9], [0.1, null, 0.3]]);
-  });
-  it("gives every series a look of its own, however many there are", () => {
-    for (const n of [1, 8, 9, 28, 60]) {
-      const styles = seriesStyles(n);
-      expect(new Set(styles.map((s) => s.stroke)).size).toBe(n);
-    }
-    expect(seriesStyles(3)[0]?.stroke).toBe("#2f7ed8");
-    expect(seriesStyles(28)[0]).toEqual({ stroke: "#2f7ed8" });
   });
 });

@@ -1,11 +1,12 @@
 /**
- * A small imperative uPlot line chart (create, `update`, `destroy`) for the workbench's
- * figures; `LineChartView` is the thin Preact wrapper. The series set is fixed per chart:
- * the wrapper rebuilds the chart when the series' labels change.
+ * A small imperative uPlot line chart (create, `update`, `destroy`), knowing nothing of
+ * what it draws (the workbench's figures use it; workbench/LineChartView is their thin
+ * Preact wrapper). The series set is fixed per chart: the wrapper rebuilds the chart when
+ * the series' labels change.
  */
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
-import { seriesStyles } from "../../workbench/series";
+import { seriesStyles } from "./palette";
 
 export interface LineChartOptions {
   xLabel: string;
