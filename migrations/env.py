@@ -7,7 +7,7 @@ from logging.config import fileConfig
 from alembic import context
 from sqlalchemy import Connection
 
-import ozmimic.models  # noqa: F401  (registers every table on Base.metadata)
+import ozmimic.orm  # noqa: F401  (registers every table on Base.metadata)
 from ozmimic.db.advisory import MIGRATE_LOCK, lock_until_commit
 from ozmimic.db.base import Base
 from ozmimic.db.engine import make_engine

@@ -12,14 +12,14 @@ import numpy as np
 from tests.fixtures.app import make_settings
 
 from ozmimic.app import build_runtime
+from ozmimic.app.runtime import Runtime
 from ozmimic.belief import BeliefTracker, DialogModel
 from ozmimic.db import make_engine, make_sessionmaker
 from ozmimic.domain import load_domain
 from ozmimic.learning.dataset import LabeledDialog
-from ozmimic.models import Dialog, Turn
-from ozmimic.models_registry.service import ensure_handcrafted_model
+from ozmimic.orm import Dialog, Turn
 from ozmimic.policy import get_teacher
-from ozmimic.runtime import Runtime
+from ozmimic.registry.service import ensure_handcrafted_model
 from ozmimic.sim.demonstrations import record_demonstrations
 
 USER_TYPES = ("interested", "passive", "chatter")

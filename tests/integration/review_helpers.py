@@ -9,7 +9,7 @@ from tests.integration.helpers import run_dialog
 
 from ozmimic.belief import BeliefTracker, DialogModel, Evidence
 from ozmimic.domain import load_domain
-from ozmimic.models_registry.service import evidence_dict
+from ozmimic.registry.service import evidence_dict
 
 REVIEW = "/api/v1/review"
 

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from ozmimic.cli import app as cli_app
 from ozmimic.db import make_engine, make_sessionmaker
-from ozmimic.models import ApiToken, User
+from ozmimic.orm import ApiToken, User
 
 
 def _login(api: Api, username: str, password: str) -> str:

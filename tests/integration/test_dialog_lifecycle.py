@@ -18,7 +18,7 @@ from ozmimic.app import create_app
 from ozmimic.dialogs.activity import scan_stale
 from ozmimic.events.bus import LiveEvent
 from ozmimic.events.schemas import LiveEventOut
-from ozmimic.models import Turn
+from ozmimic.orm import Turn
 
 ROBOT = "robot-1"
 

@@ -7,7 +7,7 @@ from tests.fixtures.app import Api
 from tests.integration.helpers import error_of, run_dialog, visitor_reply
 
 from ozmimic.db import make_engine, make_sessionmaker
-from ozmimic.models import IdempotencyKey, Turn
+from ozmimic.orm import IdempotencyKey, Turn
 
 
 def _turn_rows(database_url: str, dialog_id: int) -> list[Turn]:

@@ -158,7 +158,7 @@ def test_a_version_activated_by_another_process_is_used_on_the_next_turn(
         # A second version, stored and activated from the CLI (another process).
         monkeypatch.setenv("OZMIMIC_DATABASE_URL", live_server.database_url)
         from ozmimic.db import make_engine, make_sessionmaker
-        from ozmimic.models import ModelVersion
+        from ozmimic.orm import ModelVersion
 
         engine = make_engine(live_server.database_url)
         with make_sessionmaker(engine).begin() as session:

@@ -13,7 +13,7 @@ from alembic.migration import MigrationContext
 from sqlalchemy import inspect, text
 from tests.fixtures.database import BACKENDS, fresh_database
 
-import ozmimic.models  # noqa: F401
+import ozmimic.orm  # noqa: F401
 from ozmimic.db import make_engine
 from ozmimic.db.base import Base
 
@@ -48,7 +48,7 @@ def test_replicas_starting_together_migrate_and_seed_once(
         env = {**os.environ, "OZMIMIC_DATABASE_URL": url, "OZMIMIC_ADMIN_PASSWORD": "seeded-once"}
         script = (
             "from ozmimic.cli import _session, _settings\n"
-            "from ozmimic.seed import ensure_admin\n"
+            "from ozmimic.app.seed import ensure_admin\n"
             "with _session(_settings()) as session:\n"
             "    ensure_admin(session, _settings())\n"
         )

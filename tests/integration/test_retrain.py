@@ -12,11 +12,11 @@ from tests.integration.retrain_helpers import record_dialogs, seeded_runtime, si
 from typer.testing import CliRunner
 
 from ozmimic.app import build_runtime
+from ozmimic.app.runtime import Runtime
 from ozmimic.cli import app as cli
-from ozmimic.models import ActiveModel, ModelVersion
-from ozmimic.models_registry.service import ensure_handcrafted_model
+from ozmimic.orm import ActiveModel, ModelVersion
+from ozmimic.registry.service import ensure_handcrafted_model
 from ozmimic.retraining import RetrainJob, RetrainLock, RetrainRunner
-from ozmimic.runtime import Runtime
 
 HOLDOUT_EVERY = 4
 

@@ -164,7 +164,7 @@ def test_killed_retrain_process_leaves_active_version_serving_and_nothing_writte
 
 def test_interval_trigger_retrains_only_when_dialogs_ended_since(database_url: str) -> None:
     from ozmimic.app import build_runtime
-    from ozmimic.models_registry.service import ensure_handcrafted_model
+    from ozmimic.registry.service import ensure_handcrafted_model
     from ozmimic.retraining import RetrainExecutor, RetrainRunner, RetrainScheduler
 
     settings = make_settings(database_url, retrain_interval_minutes=30, retrain_executor="thread")
@@ -182,7 +182,7 @@ def test_interval_trigger_retrains_only_when_dialogs_ended_since(database_url: s
         assert outcome is not None and outcome.status == "activated", outcome
         assert scheduler.run_interval() is None  # no new dialog since that retrain
         with runtime.read_sessionmaker() as session:
-            from ozmimic.models_registry.repository import ModelVersionRepository
+            from ozmimic.registry.repository import ModelVersionRepository
 
             stored = ModelVersionRepository(session).get(outcome.version_id or 0)
             assert stored is not None and stored.trigger == "interval:30min"

@@ -12,8 +12,8 @@ from tests.fixtures.live_server import LiveServer
 from typer.testing import CliRunner
 
 from ozmimic.cli import app as cli_app
+from ozmimic.cli.robot_sim import SimulationConfig, SimulationReport, run_simulation
 from ozmimic.client import WizardClient
-from ozmimic.robot_sim import SimulationConfig, SimulationReport, run_simulation
 
 AGREEMENT = re.compile(
     r"agreement of the policy's acts with the scripted polite wizard: "

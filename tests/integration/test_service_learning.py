@@ -10,15 +10,15 @@ import pytest
 from sqlalchemy import select, update
 from tests.integration.retrain_helpers import record_dialogs, seeded_runtime, simulated_dialogs
 
+from ozmimic.app.runtime import Runtime
 from ozmimic.belief import BeliefTracker, DialogModel, Evidence
 from ozmimic.learning.config import SERVICE_LEARNING
 from ozmimic.learning.dataset import build_dataset
-from ozmimic.models import Dialog, ModelVersion, Turn
+from ozmimic.orm import Dialog, ModelVersion, Turn
 from ozmimic.policy import ImitationPolicy
 from ozmimic.retraining import RetrainJob, RetrainRunner
 from ozmimic.retraining.repository import RetrainRepository
 from ozmimic.retraining.window import build_window
-from ozmimic.runtime import Runtime
 
 HOLDOUT_EVERY = 4
 

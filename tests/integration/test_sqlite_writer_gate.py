@@ -15,7 +15,7 @@ from ozmimic.auth.repository import AuditRepository
 from ozmimic.db import make_engine, make_sessionmaker
 from ozmimic.db.checkpoint import WalCheckpointer
 from ozmimic.db.engine import SQLITE_BUSY_TIMEOUT_MS, WriterBusy, writes_without_waiting
-from ozmimic.models import AuditEntry
+from ozmimic.orm import AuditEntry
 
 
 @pytest.fixture

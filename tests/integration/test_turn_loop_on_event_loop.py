@@ -20,7 +20,7 @@ from tests.fixtures.seeding import seed_accounts
 
 from ozmimic.app import create_app
 from ozmimic.auth.repository import AuditRepository
-from ozmimic.models import AuditEntry, Turn
+from ozmimic.orm import AuditEntry, Turn
 
 
 @pytest.fixture

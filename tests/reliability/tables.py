@@ -7,7 +7,7 @@ from typing import Any
 from sqlalchemy import MetaData, func, select
 
 from ozmimic.db import make_engine
-from ozmimic.models import Turn
+from ozmimic.orm import Turn
 
 
 def snapshot(database_url: str) -> dict[str, list[tuple[Any, ...]]]:

@@ -16,7 +16,7 @@ from tests.reliability.tables import snapshot, turn_counts
 
 from ozmimic.client import RobotClient, WizardClient
 from ozmimic.db import make_engine, make_sessionmaker
-from ozmimic.models import Turn
+from ozmimic.orm import Turn
 
 
 def _cli(database_url: str, *args: str) -> subprocess.CompletedProcess[str]:

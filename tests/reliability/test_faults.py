@@ -16,7 +16,7 @@ from tests.reliability.tables import turn_counts
 
 from ozmimic.db import make_engine, make_sessionmaker
 from ozmimic.db.migrate import upgrade
-from ozmimic.models import Dialog, Turn
+from ozmimic.orm import Dialog, Turn
 
 
 def check_exactly_once(database_url: str, fleet: Fleet) -> None:

@@ -19,7 +19,7 @@ from ozmimic.errors import Forbidden, NotAuthenticated
 from ozmimic.settings import Settings
 
 if TYPE_CHECKING:
-    from ozmimic.runtime import Runtime
+    from ozmimic.app.runtime import Runtime
 
 SESSION_COOKIE = "ozmimic_session"
 CSRF_COOKIE = "ozmimic_csrf"

@@ -8,7 +8,7 @@ from typing import Any
 from sqlalchemy import bindparam, delete, func, select, update
 from sqlalchemy.orm import Session
 
-from ozmimic.models import ApiToken, AuditEntry, User, WebSession
+from ozmimic.orm import ApiToken, AuditEntry, User, WebSession
 
 # Built once: every robot's token is looked up again every few seconds (the bearer cache's
 # refresh), and building the statement costs about what running it does. Columns, not an

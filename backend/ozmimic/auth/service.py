@@ -20,7 +20,7 @@ from ozmimic.auth.revocation import announce_revocation
 from ozmimic.auth.roles import PERSON_ROLES, ROLES, covers
 from ozmimic.db.base import aware, utcnow
 from ozmimic.errors import Conflict, InvalidInput, NotAuthenticated, NotFound
-from ozmimic.models import ApiToken, User, WebSession
+from ozmimic.orm import ApiToken, User, WebSession
 
 TOKEN_TOUCH_INTERVAL = timedelta(minutes=1)
 

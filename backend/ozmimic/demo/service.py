@@ -20,7 +20,7 @@ from ozmimic.demo.schemas import DemoVisitorCreate, DemoVisitorOut
 from ozmimic.dialogs.codec import stored_of_evidence, wire_observation
 from ozmimic.domain import Domain
 from ozmimic.errors import Conflict
-from ozmimic.models_registry.repository import ModelVersionRepository
+from ozmimic.registry.repository import ModelVersionRepository
 from ozmimic.sim.recognizer import Recognizer
 from ozmimic.sim.users import make_user
 

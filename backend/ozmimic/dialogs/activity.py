@@ -17,9 +17,9 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from datetime import timedelta
 
+from ozmimic.app.runtime import Runtime
 from ozmimic.db.base import utcnow
 from ozmimic.dialogs.repository import DialogRepository, StaleDialog
-from ozmimic.runtime import Runtime
 
 log = logging.getLogger("ozmimic")
 

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 from ozmimic.db.base import utcnow
 
 if TYPE_CHECKING:
-    from ozmimic.runtime import Runtime
+    from ozmimic.app.runtime import Runtime
 
 log = logging.getLogger("ozmimic.deadlines")
 

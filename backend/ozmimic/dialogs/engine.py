@@ -126,7 +126,7 @@ class TurnPlan:
 
 # ---- what the engine reads ------------------------------------------------------------------
 class TurnModel(Protocol):
-    """The active model version as the engine uses it (`models_registry.cache.LoadedModel`)."""
+    """The active model version as the engine uses it (`registry.cache.LoadedModel`)."""
 
     @property
     def version_id(self) -> int: ...

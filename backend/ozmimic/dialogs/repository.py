@@ -23,7 +23,7 @@ from sqlalchemy.orm import Session, aliased
 
 from ozmimic.db.base import aware, utcnow
 from ozmimic.dialogs.engine import DialogState, TurnState
-from ozmimic.models import Dialog, IdempotencyKey, Turn
+from ozmimic.orm import Dialog, IdempotencyKey, Turn
 
 # Built once: every turn runs these, and building a statement costs more than running it.
 _DIALOG = select(Dialog).where(Dialog.id == bindparam("dialog_id"))

@@ -8,6 +8,7 @@ from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response, status
 
+from ozmimic.app.runtime import Runtime, RuntimeDep
 from ozmimic.auth.deps import RequireRole
 from ozmimic.auth.principal import Principal
 from ozmimic.db.session import (
@@ -36,7 +37,6 @@ from ozmimic.dialogs.schemas import (
     UnlabeledTurn,
 )
 from ozmimic.dialogs.service import DialogService
-from ozmimic.runtime import Runtime, RuntimeDep
 
 router = APIRouter(prefix="/api/v1/dialogs", tags=["dialogs"], route_class=UnitOfWorkRoute)
 

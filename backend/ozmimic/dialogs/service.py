@@ -17,6 +17,7 @@ from typing import Any
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from ozmimic.app.runtime import Runtime
 from ozmimic.auth.principal import Principal
 from ozmimic.db.base import aware, utcnow
 from ozmimic.db.session import on_commit
@@ -51,8 +52,7 @@ from ozmimic.dialogs.schemas import (
     UnlabeledTurn,
 )
 from ozmimic.errors import Conflict, Forbidden, NotFound
-from ozmimic.models import Dialog, Turn
-from ozmimic.runtime import Runtime
+from ozmimic.orm import Dialog, Turn
 
 SYSTEM = Principal(kind="system", id=0, name="deadlines", role="admin")
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
+from ozmimic.app.runtime import RuntimeDep
 from ozmimic.auth.deps import AnyRole
 from ozmimic.domain import Domain
 from ozmimic.domain_api.schemas import (
@@ -15,7 +16,6 @@ from ozmimic.domain_api.schemas import (
     UserActInfo,
     VariableInfo,
 )
-from ozmimic.runtime import RuntimeDep
 
 router = APIRouter(prefix="/api/v1", tags=["domain"])
 

@@ -9,9 +9,9 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Header, Query, Request
 from sse_starlette import EventSourceResponse
 
+from ozmimic.app.runtime import RuntimeDep
 from ozmimic.auth.deps import People
 from ozmimic.events.schemas import LiveEventOut
-from ozmimic.runtime import RuntimeDep
 
 router = APIRouter(prefix="/api/v1", tags=["events"])
 

@@ -27,8 +27,8 @@ from sqlalchemy.orm import Session, sessionmaker
 from ozmimic.auth.repository import AuditRepository
 from ozmimic.db.session import on_commit
 from ozmimic.domain import Domain
-from ozmimic.models import ModelVersion
-from ozmimic.models_registry.repository import ModelVersionRepository
+from ozmimic.orm import ModelVersion
+from ozmimic.registry.repository import ModelVersionRepository
 from ozmimic.retraining.gate import GateDecision, choose_theta, decide, held_out_calibration
 from ozmimic.retraining.lock import RetrainLock
 from ozmimic.retraining.repository import RetrainRepository

@@ -5,7 +5,7 @@ from __future__ import annotations
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from ozmimic.models import Dialog, ModelVersion, Turn
+from ozmimic.orm import Dialog, ModelVersion, Turn
 
 
 def _usable_dialogs() -> list[object]:

@@ -11,8 +11,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from ozmimic.models import Dialog, Turn
-from ozmimic.models_registry.service import is_teaching_dialog, labeled_dialogs
+from ozmimic.orm import Dialog, Turn
+from ozmimic.registry.service import is_teaching_dialog, labeled_dialogs
 
 
 @dataclass

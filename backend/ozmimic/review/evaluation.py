@@ -14,13 +14,14 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
+from ozmimic.app.runtime import Runtime
 from ozmimic.db.base import aware
 from ozmimic.dialogs.codec import evidence_of
 from ozmimic.errors import Conflict, InvalidInput, NotFound
-from ozmimic.models import Dialog, ModelVersion, Turn
-from ozmimic.models_registry.cache import LoadedModel, build_loaded_model
-from ozmimic.models_registry.repository import ModelVersionRepository
-from ozmimic.models_registry.service import is_reported, is_teaching_dialog, labeled_dialogs
+from ozmimic.orm import Dialog, ModelVersion, Turn
+from ozmimic.registry.cache import LoadedModel, build_loaded_model
+from ozmimic.registry.repository import ModelVersionRepository
+from ozmimic.registry.service import is_reported, is_teaching_dialog, labeled_dialogs
 from ozmimic.review.repository import DialogFilter, ReviewRepository
 from ozmimic.review.schemas import (
     AccuracyHistory,
@@ -36,7 +37,6 @@ from ozmimic.review.schemas import (
     VersionComparison,
     VersionMetrics,
 )
-from ozmimic.runtime import Runtime
 
 # Evaluations read at most this many dialogs (the newest), so a page never takes minutes.
 MAX_EVALUATION_DIALOGS = 2000

@@ -9,7 +9,7 @@ from __future__ import annotations
 from sqlalchemy.orm import Session
 
 from ozmimic.db.base import utcnow
-from ozmimic.models import AnnotationEvent, Turn
+from ozmimic.orm import AnnotationEvent, Turn
 
 
 def record_turn_change(

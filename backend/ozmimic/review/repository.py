@@ -10,7 +10,7 @@ from typing import Any
 from sqlalchemy import and_, delete, exists, func, or_, select
 from sqlalchemy.orm import Session, defer
 
-from ozmimic.models import AnnotationEvent, Dialog, DialogNote, DialogTag, Turn
+from ozmimic.orm import AnnotationEvent, Dialog, DialogNote, DialogTag, Turn
 
 # Columns of a list row: everything but the (large) belief JSON.
 _SUMMARY_COLUMNS = (

@@ -10,6 +10,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Depends, Path, Query, UploadFile
 from fastapi.responses import PlainTextResponse, StreamingResponse
 
+from ozmimic.app.runtime import Runtime, RuntimeDep
 from ozmimic.auth.deps import People, RequireRole
 from ozmimic.auth.principal import Principal
 from ozmimic.db.session import ReadSessionDep, SessionDep, UnitOfWorkRoute
@@ -40,7 +41,6 @@ from ozmimic.review.schemas import (
     VersionMetrics,
 )
 from ozmimic.review.service import ReviewService, model_for
-from ozmimic.runtime import Runtime, RuntimeDep
 
 router = APIRouter(prefix="/api/v1/review", tags=["review"], route_class=UnitOfWorkRoute)
 Importer = Annotated[Principal, Depends(RequireRole("researcher"))]
@@ -405,7 +405,7 @@ def export_model_json(
     runtime: RuntimeDep,
 ) -> PlainTextResponse:
     """θ (DialogModel.to_dict) and the policy (ImitationPolicy.to_dict) of a version."""
-    from ozmimic.models_registry.repository import ModelVersionRepository
+    from ozmimic.registry.repository import ModelVersionRepository
 
     loaded = model_for(session, runtime, None if version == "active" else int(version))
     row = ModelVersionRepository(session).get(loaded.version_id)

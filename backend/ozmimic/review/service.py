@@ -14,14 +14,15 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
+from ozmimic.app.runtime import Runtime
 from ozmimic.auth.principal import Principal
 from ozmimic.auth.repository import AuditRepository
 from ozmimic.db.base import utcnow
 from ozmimic.db.session import on_commit
 from ozmimic.errors import Conflict, InvalidInput, NotFound
-from ozmimic.models import AnnotationEvent, Dialog, DialogNote, DialogTag, Turn
-from ozmimic.models_registry.cache import LoadedModel
-from ozmimic.models_registry.repository import ModelVersionRepository
+from ozmimic.orm import AnnotationEvent, Dialog, DialogNote, DialogTag, Turn
+from ozmimic.registry.cache import LoadedModel
+from ozmimic.registry.repository import ModelVersionRepository
 from ozmimic.review.repository import DialogFilter, ReviewRepository
 from ozmimic.review.schemas import (
     Agreement,
@@ -37,7 +38,6 @@ from ozmimic.review.schemas import (
     TagCount,
     TurnLabelIn,
 )
-from ozmimic.runtime import Runtime
 
 
 def model_for(session: Session, runtime: Runtime, version_id: int | None) -> LoadedModel:

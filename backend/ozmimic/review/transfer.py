@@ -31,8 +31,8 @@ from ozmimic.dialogs.codec import (
 )
 from ozmimic.dialogs.engine import marginals_json
 from ozmimic.errors import InvalidInput
-from ozmimic.models import AnnotationEvent, Dialog, DialogNote, DialogTag, Turn
-from ozmimic.models_registry.cache import LoadedModel
+from ozmimic.orm import AnnotationEvent, Dialog, DialogNote, DialogTag, Turn
+from ozmimic.registry.cache import LoadedModel
 from ozmimic.review.repository import ReviewRepository
 from ozmimic.review.schemas import ImportResult
 

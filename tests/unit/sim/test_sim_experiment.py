@@ -19,7 +19,7 @@ from typer.testing import CliRunner
 
 import ozmimic.learning.evaluation as evaluation
 import ozmimic.sim.experiment as experiment
-from ozmimic.experiment_cli import app
+from ozmimic.cli.experiment import app
 from ozmimic.sim.experiment import ExperimentConfig, ExperimentResult, run_experiment
 from ozmimic.sim.report import (
     PAPER_TABLE3,

@@ -14,12 +14,12 @@ from rich.console import Console
 from rich.table import Table
 from sqlalchemy.orm import Session
 
-from ozmimic.experiment_cli import app as experiment_app
-from ozmimic.network import is_loopback
+from ozmimic.cli.experiment import app as experiment_app
+from ozmimic.ops.network import is_loopback
 from ozmimic.settings import Settings
 
 if TYPE_CHECKING:
-    from ozmimic.runtime import Runtime
+    from ozmimic.app.runtime import Runtime
 
 app = typer.Typer(help="ozmimic: a Wizard-of-Oz console that learns.", no_args_is_help=True)
 db_app = typer.Typer(help="Database schema and backups.", no_args_is_help=True)
@@ -85,8 +85,8 @@ def serve(
     import uvicorn
 
     from ozmimic.app import create_app
+    from ozmimic.app.seed import ensure_admin
     from ozmimic.ops.logging import configure_logging
-    from ozmimic.seed import ensure_admin
 
     settings = _settings()
     if not scheduler:
@@ -368,7 +368,7 @@ def user_set_role(
 def _runtime() -> Iterator[Runtime]:
     from ozmimic.app import build_runtime
     from ozmimic.db.migrate import upgrade
-    from ozmimic.models_registry.service import ensure_handcrafted_model
+    from ozmimic.registry.service import ensure_handcrafted_model
 
     settings = _settings()
     upgrade(settings.database_url)
@@ -384,7 +384,7 @@ def _runtime() -> Iterator[Runtime]:
 @model_app.command("list")
 def model_list() -> None:
     """List model versions with their headline metrics."""
-    from ozmimic.models_registry import service
+    from ozmimic.registry import service
 
     table = Table(
         "id",
@@ -423,7 +423,7 @@ def model_list() -> None:
 def model_activate(version_id: Annotated[int, typer.Argument(help="Version id.")]) -> None:
     """Make a version active (every server picks it up on its next turn)."""
     from ozmimic.errors import ServiceError
-    from ozmimic.models_registry import service
+    from ozmimic.registry import service
 
     with _runtime() as runtime:
         try:
@@ -442,7 +442,7 @@ def model_export(
 ) -> None:
     """Write a version's θ and policy as JSON."""
     from ozmimic.errors import ServiceError
-    from ozmimic.models_registry import service
+    from ozmimic.registry import service
 
     with _runtime() as runtime:
         try:
@@ -491,7 +491,7 @@ def worker() -> None:
     import signal
     import threading
 
-    from ozmimic.background import run_worker
+    from ozmimic.app.background import run_worker
     from ozmimic.ops.logging import configure_logging
 
     settings = _settings()
@@ -534,7 +534,7 @@ def robot_sim(
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
 ) -> None:
     """Run N simulated robots with simulated visitors and a scripted wizard against a server."""
-    from ozmimic.robot_sim import SimulationConfig, run_simulation
+    from ozmimic.cli.robot_sim import SimulationConfig, run_simulation
 
     if not token:
         console.print("[red]--token (an admin token) is required[/red]")

@@ -14,8 +14,8 @@ import threading
 from sqlalchemy.orm import Session, sessionmaker
 
 from ozmimic.events.bus import EventBus, LiveEvent
-from ozmimic.models_registry.cache import ActiveModelCache
-from ozmimic.models_registry.repository import ModelVersionRepository
+from ozmimic.registry.cache import ActiveModelCache
+from ozmimic.registry.repository import ModelVersionRepository
 
 log = logging.getLogger("ozmimic.models")
 

@@ -15,15 +15,15 @@ from __future__ import annotations
 import logging
 import threading
 
+from ozmimic.app.runtime import Runtime
 from ozmimic.db.checkpoint import WalCheckpointer
 from ozmimic.db.engine import is_sqlite
 from ozmimic.dialogs.activity import StaleDialogScanner
 from ozmimic.dialogs.deadlines import DeadlineWorker
 from ozmimic.events.bus import LiveEvent
 from ozmimic.events.relay import PostgresEventRelay
-from ozmimic.models_registry.watcher import ActiveModelWatcher
+from ozmimic.registry.watcher import ActiveModelWatcher
 from ozmimic.retraining import RetrainExecutor, RetrainRunner, RetrainScheduler
-from ozmimic.runtime import Runtime
 
 log = logging.getLogger("ozmimic")
 

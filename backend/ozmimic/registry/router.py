@@ -7,17 +7,17 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Request
 from starlette.concurrency import run_in_threadpool
 
+from ozmimic.app.runtime import RuntimeDep
 from ozmimic.auth.deps import Admins, People
 from ozmimic.db.session import ReadSessionDep, SessionDep, UnitOfWorkRoute
-from ozmimic.models_registry import service
-from ozmimic.models_registry.schemas import (
+from ozmimic.registry import service
+from ozmimic.registry.schemas import (
     ActiveModelInfo,
     ModelExport,
     ModelVersionInfo,
     RetrainRequest,
     RetrainResponse,
 )
-from ozmimic.runtime import RuntimeDep
 
 router = APIRouter(prefix="/api/v1/models", tags=["models"], route_class=UnitOfWorkRoute)
 VersionId = Annotated[int, Path(ge=1, le=2**31 - 1)]

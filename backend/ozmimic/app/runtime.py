@@ -15,7 +15,7 @@ from ozmimic.dialogs.deadlines import DeadlineAlarm
 from ozmimic.domain import Domain
 from ozmimic.events.bus import EventBus
 from ozmimic.events.waiters import DialogWaiters
-from ozmimic.models_registry.cache import ActiveModelCache
+from ozmimic.registry.cache import ActiveModelCache
 from ozmimic.settings import Settings
 
 

@@ -17,6 +17,8 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from pydantic import BaseModel
 
 from ozmimic import __version__
+from ozmimic.app.error_handlers import install_error_handlers
+from ozmimic.app.runtime import Runtime
 from ozmimic.auth.deps import CurrentPrincipal
 from ozmimic.auth.limiter import LoginRateLimiter
 from ozmimic.auth.revocation import watch_for
@@ -27,21 +29,19 @@ from ozmimic.demo.router import router as demo_router
 from ozmimic.dialogs.router import router as dialogs_router
 from ozmimic.domain import load_domain
 from ozmimic.domain_api.router import router as domain_router
-from ozmimic.error_handlers import install_error_handlers
 from ozmimic.events.bus import EventBus
 from ozmimic.events.router import router as events_router
 from ozmimic.events.waiters import DialogWaiters
-from ozmimic.middleware import BodySizeLimitMiddleware
-from ozmimic.models_registry.cache import ActiveModelCache
-from ozmimic.models_registry.router import router as models_router
-from ozmimic.models_registry.service import ensure_handcrafted_model
 from ozmimic.ops.admission import AdmissionMiddleware
+from ozmimic.ops.body_limit import BodySizeLimitMiddleware
 from ozmimic.ops.middleware import ObservabilityMiddleware
 from ozmimic.ops.openapi import document_api, served_openapi
 from ozmimic.ops.router import router as ops_router
 from ozmimic.ops.storage_errors import install_storage_error_handlers
+from ozmimic.registry.cache import ActiveModelCache
+from ozmimic.registry.router import router as models_router
+from ozmimic.registry.service import ensure_handcrafted_model
 from ozmimic.review.router import router as review_router
-from ozmimic.runtime import Runtime
 from ozmimic.settings import Settings, get_settings
 
 
@@ -100,7 +100,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             else None
         )
         app.state.login_limiter = runtime.login_limiter
-        from ozmimic.background import BackgroundServices
+        from ozmimic.app.background import BackgroundServices
 
         # Event relay (PostgreSQL), active-model watcher, retrain scheduler: all in threads
         # or a child process, never on this event loop.

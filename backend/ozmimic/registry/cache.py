@@ -17,8 +17,8 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from ozmimic.domain import Domain
 from ozmimic.errors import Unavailable
-from ozmimic.models import ModelVersion
-from ozmimic.models_registry.repository import ModelVersionRepository
+from ozmimic.orm import ModelVersion
+from ozmimic.registry.repository import ModelVersionRepository
 
 log = logging.getLogger("ozmimic")
 

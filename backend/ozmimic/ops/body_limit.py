@@ -1,9 +1,8 @@
-"""ASGI middleware: request-body size limit (413) and a request id on every response."""
+"""ASGI middleware: the request-body size limit (413)."""
 
 from __future__ import annotations
 
 import json
-import uuid
 from typing import Any
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -90,30 +89,3 @@ class BodySizeLimitMiddleware:
             if not started:
                 for message in _json_message(413, self._too_large(limit)):
                     await send(message)
-
-
-class RequestIdMiddleware:
-    """Echo (or assign) ``X-Request-ID`` so a robot's report can be found in the logs."""
-
-    def __init__(self, app: ASGIApp) -> None:
-        self.app = app
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        request_id = ""
-        for name, value in scope.get("headers", []):
-            if name == b"x-request-id":
-                request_id = value.decode("latin-1")[:64]
-        request_id = request_id or uuid.uuid4().hex
-        scope.setdefault("state", {})["request_id"] = request_id
-
-        async def send_with_id(message: Message) -> None:
-            if message["type"] == "http.response.start":
-                headers = list(message.get("headers", []))
-                headers.append((b"x-request-id", request_id.encode("latin-1")))
-                message = {**message, "headers": headers}
-            await send(message)
-
-        await self.app(scope, receive, send_with_id)

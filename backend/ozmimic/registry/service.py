@@ -7,15 +7,16 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
+from ozmimic.app.runtime import Runtime
 from ozmimic.auth.repository import AuditRepository
 from ozmimic.db.session import on_commit
 from ozmimic.dialogs.codec import evidence_fields as evidence_dict  # noqa: F401 (its old home)
 from ozmimic.dialogs.codec import evidence_of
 from ozmimic.domain import Domain
 from ozmimic.errors import Conflict, NotFound
-from ozmimic.models import Dialog, ModelVersion, Turn
-from ozmimic.models_registry.repository import ModelVersionRepository
-from ozmimic.models_registry.schemas import (
+from ozmimic.orm import Dialog, ModelVersion, Turn
+from ozmimic.registry.repository import ModelVersionRepository
+from ozmimic.registry.schemas import (
     ActiveModelInfo,
     ModelExport,
     ModelVersionInfo,
@@ -23,7 +24,6 @@ from ozmimic.models_registry.schemas import (
     RetrainResponse,
     TabularCpdInfo,
 )
-from ozmimic.runtime import Runtime
 
 
 def ensure_handcrafted_model(session: Session, domain: Domain) -> bool:

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from sqlalchemy import Index, and_
 
-from ozmimic.models.dialog import Dialog
-from ozmimic.models.turn import Turn
+from ozmimic.orm.dialog import Dialog
+from ozmimic.orm.turn import Turn
 
 DIALOG_ROBOT_ID = Index("ix_dialogs_robot_id", Dialog.robot, Dialog.id)
 DIALOG_MODE_ID = Index("ix_dialogs_mode_id", Dialog.mode, Dialog.id)

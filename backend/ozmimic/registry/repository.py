@@ -7,7 +7,7 @@ from sqlalchemy.orm import Session
 
 from ozmimic.db.advisory import SEED_LOCK, lock_until_commit
 from ozmimic.db.base import utcnow
-from ozmimic.models import ActiveModel, ModelVersion
+from ozmimic.orm import ActiveModel, ModelVersion
 
 # Built once: every turn asks it.
 _ACTIVE_ID = select(ActiveModel.model_version_id).where(ActiveModel.id == 1)
