@@ -47,10 +47,10 @@ def test_replicas_starting_together_migrate_and_seed_once(
     with fresh_database(backend_name, tmp_path, migrate=False) as url:
         env = {**os.environ, "OZMIMIC_DATABASE_URL": url, "OZMIMIC_ADMIN_PASSWORD": "seeded-once"}
         script = (
-            "from ozmimic.cli import _session, _settings\n"
             "from ozmimic.app.seed import ensure_admin\n"
-            "with _session(_settings()) as session:\n"
-            "    ensure_admin(session, _settings())\n"
+            "from ozmimic.cli.common import load_settings, migrated_session\n"
+            "with migrated_session(load_settings()) as session:\n"
+            "    ensure_admin(session, load_settings())\n"
         )
         replicas = [
             subprocess.Popen([sys.executable, "-c", script], env=env, stderr=subprocess.PIPE)
