@@ -8,8 +8,8 @@ from tests.fixtures.app import Api
 from tests.integration.helpers import run_dialog
 
 from ozmimic.belief import BeliefTracker, DialogModel, Evidence
+from ozmimic.dialogs.codec import evidence_fields as evidence_dict
 from ozmimic.domain import load_domain
-from ozmimic.registry.service import evidence_dict
 
 REVIEW = "/api/v1/review"
 

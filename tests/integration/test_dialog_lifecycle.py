@@ -15,8 +15,8 @@ from tests.fixtures.app import Api, make_settings
 from tests.fixtures.seeding import seed_accounts
 
 from ozmimic.app import create_app
+from ozmimic.bus.events import LiveEvent
 from ozmimic.dialogs.activity import scan_stale
-from ozmimic.events.bus import LiveEvent
 from ozmimic.events.schemas import LiveEventOut
 from ozmimic.orm import Turn
 

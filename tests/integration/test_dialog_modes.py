@@ -14,7 +14,7 @@ from tests.fixtures.seeding import seed_accounts
 from tests.integration.helpers import run_dialog
 
 from ozmimic.app import create_app
-from ozmimic.events.bus import EVENT_TYPES, LiveEvent
+from ozmimic.bus.events import EVENT_TYPES, LiveEvent
 from ozmimic.events.schemas import LiveEventOut
 
 DEMONSTRATIONS = 8

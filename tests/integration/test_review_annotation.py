@@ -8,7 +8,7 @@ from tests.integration.review_helpers import REVIEW, record_dialogs, researcher,
 
 from ozmimic.db import make_engine, make_sessionmaker
 from ozmimic.dialogs.repository import DialogRepository
-from ozmimic.registry.service import labeled_dialogs
+from ozmimic.retraining.window import labeled_dialogs
 
 WIZARD = "wizard:wizard-token"
 RESEARCHER = "researcher:researcher-token"

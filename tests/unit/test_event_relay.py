@@ -5,8 +5,9 @@ from __future__ import annotations
 import asyncio
 import threading
 
-from ozmimic.events.bus import EventBus, LiveEvent
-from ozmimic.events.relay import MAX_PAYLOAD_BYTES, decode, encode, psycopg_conninfo
+from ozmimic.bus.events import EventBus, LiveEvent
+from ozmimic.bus.relay import MAX_PAYLOAD_BYTES, decode, encode
+from ozmimic.db.engine import psycopg_conninfo
 
 
 def test_forwarders_see_published_events_but_not_injected_ones() -> None:

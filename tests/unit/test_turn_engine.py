@@ -15,6 +15,7 @@ import pytest
 from pydantic import BaseModel
 
 from ozmimic.belief import BeliefTracker, DialogModel, Evidence
+from ozmimic.bus.events import EVENT_TYPES
 from ozmimic.dialogs import codec, engine
 from ozmimic.dialogs.engine import (
     ActDecided,
@@ -28,7 +29,6 @@ from ozmimic.dialogs.engine import (
 )
 from ozmimic.domain import Domain, load_domain
 from ozmimic.errors import Conflict, InvalidInput
-from ozmimic.events.bus import EVENT_TYPES
 from ozmimic.events.schemas import LiveEventOut, TruncatedPayload
 
 PACKAGE = Path(__file__).resolve().parents[2] / "backend" / "ozmimic"

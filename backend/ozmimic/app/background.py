@@ -16,12 +16,12 @@ import logging
 import threading
 
 from ozmimic.app.runtime import Runtime
+from ozmimic.bus.events import LiveEvent
+from ozmimic.bus.relay import PostgresEventRelay
 from ozmimic.db.checkpoint import WalCheckpointer
 from ozmimic.db.engine import is_sqlite
 from ozmimic.dialogs.activity import StaleDialogScanner
 from ozmimic.dialogs.deadlines import DeadlineWorker
-from ozmimic.events.bus import LiveEvent
-from ozmimic.events.relay import PostgresEventRelay
 from ozmimic.registry.watcher import ActiveModelWatcher
 from ozmimic.retraining import RetrainExecutor, RetrainRunner, RetrainScheduler
 

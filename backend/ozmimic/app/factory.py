@@ -17,21 +17,22 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from pydantic import BaseModel
 
 from ozmimic import __version__
+from ozmimic.app.background import BackgroundServices
 from ozmimic.app.error_handlers import install_error_handlers
 from ozmimic.app.runtime import Runtime
 from ozmimic.auth.deps import CurrentPrincipal
 from ozmimic.auth.limiter import LoginRateLimiter
 from ozmimic.auth.revocation import watch_for
 from ozmimic.auth.router import router as auth_router
+from ozmimic.bus.events import EventBus
+from ozmimic.bus.waiters import DialogWaiters
 from ozmimic.db.engine import is_sqlite, make_engine, make_sessionmaker
 from ozmimic.db.migrate import project_root
 from ozmimic.demo.router import router as demo_router
 from ozmimic.dialogs.router import router as dialogs_router
 from ozmimic.domain import load_domain
 from ozmimic.domain_api.router import router as domain_router
-from ozmimic.events.bus import EventBus
 from ozmimic.events.router import router as events_router
-from ozmimic.events.waiters import DialogWaiters
 from ozmimic.ops.admission import AdmissionMiddleware
 from ozmimic.ops.body_limit import BodySizeLimitMiddleware
 from ozmimic.ops.middleware import ObservabilityMiddleware
@@ -41,6 +42,7 @@ from ozmimic.ops.storage_errors import install_storage_error_handlers
 from ozmimic.registry.cache import ActiveModelCache
 from ozmimic.registry.router import router as models_router
 from ozmimic.registry.service import ensure_handcrafted_model
+from ozmimic.retraining.router import router as retraining_router
 from ozmimic.review.router import router as review_router
 from ozmimic.settings import Settings, get_settings
 
@@ -100,8 +102,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             else None
         )
         app.state.login_limiter = runtime.login_limiter
-        from ozmimic.app.background import BackgroundServices
-
         # Event relay (PostgreSQL), active-model watcher, retrain scheduler: all in threads
         # or a child process, never on this event loop.
         app.state.background = BackgroundServices(runtime, scheduler=settings.scheduler).start()
@@ -167,6 +167,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         auth_router,
         domain_router,
         models_router,
+        retraining_router,
         events_router,
         review_router,
         demo_router,

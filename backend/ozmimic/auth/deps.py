@@ -6,7 +6,7 @@ import hmac
 import logging
 import time
 from concurrent.futures import ThreadPoolExecutor
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated
 
 from fastapi import Depends, Request
 from starlette.concurrency import run_in_threadpool
@@ -15,11 +15,9 @@ from ozmimic.auth import security, service
 from ozmimic.auth.bearer_cache import BEARER_CACHE, refresh_in_background
 from ozmimic.auth.principal import Principal
 from ozmimic.auth.roles import Role
+from ozmimic.auth.runtime import AuthRuntime
 from ozmimic.errors import Forbidden, NotAuthenticated
 from ozmimic.settings import Settings
-
-if TYPE_CHECKING:
-    from ozmimic.app.runtime import Runtime
 
 SESSION_COOKIE = "ozmimic_session"
 CSRF_COOKIE = "ozmimic_csrf"
@@ -39,7 +37,7 @@ async def get_principal(request: Request) -> Principal:
     Not the request's session: a long-poll must not hold a transaction (on SQLite, the
     write lock) while it waits. A bearer token seen moments ago needs no lookup at all.
     """
-    runtime: Runtime = request.app.state.runtime
+    runtime: AuthRuntime = request.app.state.runtime
     authorization = request.headers.get("authorization")
     if authorization:
         scheme, _, token = authorization.partition(" ")
@@ -57,7 +55,7 @@ async def get_principal(request: Request) -> Principal:
     return principal
 
 
-async def _bearer_principal(runtime: Runtime, token: str) -> Principal:
+async def _bearer_principal(runtime: AuthRuntime, token: str) -> Principal:
     ttl = runtime.settings.auth_cache_seconds
     digest = security.token_digest(token)
     trusted = ttl > 0 and runtime.revocations.cache_usable()
@@ -80,19 +78,19 @@ async def _bearer_principal(runtime: Runtime, token: str) -> Principal:
     return principal
 
 
-def _lookup_bearer(runtime: Runtime, token: str) -> tuple[Principal, bool]:
+def _lookup_bearer(runtime: AuthRuntime, token: str) -> tuple[Principal, bool]:
     with runtime.read_sessionmaker() as session:
         return service.principal_from_bearer(session, token)
 
 
-def _refreshed(runtime: Runtime, token: str) -> Principal:
+def _refreshed(runtime: AuthRuntime, token: str) -> Principal:
     principal, stale = _lookup_bearer(runtime, token)
     if stale:
         _touch_later(runtime, principal.id)
     return principal
 
 
-def _cookie_principal(runtime: Runtime, cookie_value: str) -> tuple[Principal, str]:
+def _cookie_principal(runtime: AuthRuntime, cookie_value: str) -> tuple[Principal, str]:
     with runtime.read_sessionmaker() as session:
         return service.principal_from_cookie(session, cookie_value)
 
@@ -107,7 +105,7 @@ _TOUCHED: dict[int, float] = {}
 _TOUCH_EVERY_SECONDS = 60.0
 
 
-def _touch_later(runtime: Runtime, token_id: int) -> None:
+def _touch_later(runtime: AuthRuntime, token_id: int) -> None:
     now = time.monotonic()
     if now - _TOUCHED.get(token_id, -_TOUCH_EVERY_SECONDS) < _TOUCH_EVERY_SECONDS:
         return

@@ -38,6 +38,7 @@ from sqlalchemy.engine import URL, make_url
 from sqlalchemy.orm import Session
 
 from ozmimic.auth.bearer_cache import BEARER_CACHE
+from ozmimic.db.engine import psycopg_conninfo
 from ozmimic.db.session import on_commit
 
 log = logging.getLogger("ozmimic.auth")
@@ -143,8 +144,6 @@ class PostgresRevocationListener(RevocationWatch):
     def __init__(
         self, database_url: str, on_revoked: Callable[[], None] = BEARER_CACHE.clear
     ) -> None:
-        from ozmimic.events.relay import psycopg_conninfo
-
         self.conninfo = psycopg_conninfo(database_url)
         self.on_revoked = on_revoked
         # The listening socket while LISTEN is in effect, else -1 (then nothing is cached).

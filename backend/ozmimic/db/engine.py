@@ -276,3 +276,8 @@ def _begin_immediate_or_busy(dbapi_connection: Any) -> None:
 def make_sessionmaker(engine: Engine, readonly: bool = False) -> sessionmaker[Session]:
     bind = engine.execution_options(**{READONLY_OPTION: True}) if readonly else engine
     return sessionmaker(bind=bind, expire_on_commit=False, autoflush=False)
+
+
+def psycopg_conninfo(database_url: str) -> str:
+    """``postgresql+psycopg://…`` (SQLAlchemy) → ``postgresql://…`` (libpq)."""
+    return make_url(database_url).set(drivername="postgresql").render_as_string(hide_password=False)

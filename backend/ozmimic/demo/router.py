@@ -6,9 +6,9 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path, Request, status
 
-from ozmimic.app.runtime import RuntimeDep
 from ozmimic.auth.deps import People
 from ozmimic.db.session import SessionDep, UnitOfWorkRoute
+from ozmimic.demo.runtime import RuntimeDep
 from ozmimic.demo.schemas import DemoVisitorCreate, DemoVisitorOut
 from ozmimic.demo.service import DemoRobot, DemoVisitors
 from ozmimic.errors import NotFound

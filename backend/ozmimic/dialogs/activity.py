@@ -17,9 +17,9 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from datetime import timedelta
 
-from ozmimic.app.runtime import Runtime
 from ozmimic.db.base import utcnow
 from ozmimic.dialogs.repository import DialogRepository, StaleDialog
+from ozmimic.dialogs.runtime import DialogsRuntime
 
 log = logging.getLogger("ozmimic")
 
@@ -37,7 +37,7 @@ class PollActivity:
         self._lock = threading.Lock()
         self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ozmimic-activity")
 
-    def heard(self, runtime: Runtime, dialog_id: int) -> None:
+    def heard(self, runtime: DialogsRuntime, dialog_id: int) -> None:
         now = time.monotonic()
         key = (runtime.settings.database_url, dialog_id)
         with self._lock:
@@ -61,7 +61,7 @@ class PollActivity:
 POLL_ACTIVITY = PollActivity()
 
 
-def scan_stale(runtime: Runtime) -> list[StaleDialog]:
+def scan_stale(runtime: DialogsRuntime) -> list[StaleDialog]:
     """Mark and announce the dialogs that fell silent since the last scan (one transaction)."""
     after = runtime.settings.stale_after_seconds
     if after <= 0:
@@ -90,7 +90,7 @@ def scan_interval(stale_after_seconds: float) -> float:
 class StaleDialogScanner:
     """A daemon thread running `scan_stale` every `scan_interval`."""
 
-    def __init__(self, runtime: Runtime) -> None:
+    def __init__(self, runtime: DialogsRuntime) -> None:
         self.runtime = runtime
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None

@@ -3,9 +3,9 @@
 The deadline is a column of the turn (``turns.proposal_deadline``), so the clock survives
 a restart and needs no open console. `DeadlineWorker` (a thread of every serving process,
 and of ``ozmimic worker``) asks the database for the earliest running deadline, sleeps
-until it (or until `DeadlineAlarm.ring` says a nearer one was stored), and commits what
-is due. The commit is a compare-and-set on the turn (act IS NULL, not held, deadline
-passed): with several replicas one of them wins, the others write nothing.
+until it (or until `DeadlineAlarm.ring`, in `dialogs.alarm`, says a nearer one was stored),
+and commits what is due. The commit is a compare-and-set on the turn (act IS NULL, not
+held, deadline passed): with several replicas one of them wins, the others write nothing.
 """
 
 from __future__ import annotations
@@ -13,12 +13,11 @@ from __future__ import annotations
 import logging
 import threading
 from datetime import datetime
-from typing import TYPE_CHECKING
 
 from ozmimic.db.base import utcnow
-
-if TYPE_CHECKING:
-    from ozmimic.app.runtime import Runtime
+from ozmimic.dialogs.repository import DialogRepository
+from ozmimic.dialogs.runtime import DialogsRuntime
+from ozmimic.dialogs.service import commit_due_proposals
 
 log = logging.getLogger("ozmimic.deadlines")
 
@@ -29,25 +28,10 @@ RETRY_SECONDS = 0.5
 DUE_BATCH = 100
 
 
-class DeadlineAlarm:
-    """Wakes the worker when a proposal with a deadline was stored by this process."""
-
-    def __init__(self) -> None:
-        self._event = threading.Event()
-
-    def ring(self, deadline: datetime | None = None) -> None:
-        self._event.set()
-
-    def wait(self, seconds: float) -> bool:
-        rang = self._event.wait(max(0.0, seconds))
-        self._event.clear()
-        return rang
-
-
 class DeadlineWorker:
     """One thread: sleep until the next stored deadline, commit what is due, repeat."""
 
-    def __init__(self, runtime: Runtime, rescan_seconds: float = RESCAN_SECONDS) -> None:
+    def __init__(self, runtime: DialogsRuntime, rescan_seconds: float = RESCAN_SECONDS) -> None:
         self.runtime = runtime
         self.rescan_seconds = rescan_seconds
         self._stop = threading.Event()
@@ -79,8 +63,6 @@ class DeadlineWorker:
 
     def run_once(self) -> float:
         """Commit every due proposal; the seconds to sleep until the next deadline."""
-        from ozmimic.dialogs.service import commit_due_proposals
-
         self.committed += commit_due_proposals(self.runtime, DUE_BATCH)
         upcoming = self._next_deadline()
         if upcoming is None:
@@ -91,7 +73,5 @@ class DeadlineWorker:
         return min(wait, self.rescan_seconds)
 
     def _next_deadline(self) -> datetime | None:
-        from ozmimic.dialogs.repository import DialogRepository
-
         with self.runtime.read_sessionmaker() as session:
             return DialogRepository(session).next_deadline()

@@ -8,7 +8,6 @@ from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response, status
 
-from ozmimic.app.runtime import Runtime, RuntimeDep
 from ozmimic.auth.deps import RequireRole
 from ozmimic.auth.principal import Principal
 from ozmimic.db.session import (
@@ -20,6 +19,7 @@ from ozmimic.db.session import (
 )
 from ozmimic.dialogs.activity import POLL_ACTIVITY
 from ozmimic.dialogs.idempotency import IdempotentRequest, check_key
+from ozmimic.dialogs.runtime import DialogsRuntime, RuntimeDep
 from ozmimic.dialogs.schemas import (
     DecisionIn,
     DecisionResult,
@@ -125,7 +125,7 @@ def get_dialog(
     return DialogService(session, runtime, principal).detail(dialog_id)
 
 
-def _poll_once(runtime: Runtime, principal: Principal, dialog_id: int) -> NextAction | None:
+def _poll_once(runtime: DialogsRuntime, principal: Principal, dialog_id: int) -> NextAction | None:
     with runtime.read_sessionmaker() as session:
         return DialogService(session, runtime, principal).next_action(dialog_id)
 

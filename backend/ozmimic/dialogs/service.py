@@ -17,8 +17,8 @@ from typing import Any
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from ozmimic.app.runtime import Runtime
 from ozmimic.auth.principal import Principal
+from ozmimic.auth.repository import AuditRepository
 from ozmimic.db.base import aware, utcnow
 from ozmimic.db.session import on_commit
 from ozmimic.dialogs import engine
@@ -34,7 +34,9 @@ from ozmimic.dialogs.engine import (
     Wake,
 )
 from ozmimic.dialogs.idempotency import IdempotentRequest
+from ozmimic.dialogs.label_history import record_turn_change
 from ozmimic.dialogs.repository import DialogRepository, TurnLoopState
+from ozmimic.dialogs.runtime import DialogsRuntime
 from ozmimic.dialogs.schemas import (
     DecisionIn,
     DecisionResult,
@@ -57,7 +59,7 @@ from ozmimic.orm import Dialog, Turn
 SYSTEM = Principal(kind="system", id=0, name="deadlines", role="admin")
 
 
-def commit_due_proposals(runtime: Runtime, limit: int) -> int:
+def commit_due_proposals(runtime: DialogsRuntime, limit: int) -> int:
     """Commit every supervised proposal whose deadline has come, one transaction each."""
     with runtime.read_sessionmaker() as session:
         due = DialogRepository(session).due_dialogs(utcnow(), limit)
@@ -172,7 +174,7 @@ def turn_out(turn: Turn) -> TurnOut:
 class DialogService:
     """Dialog operations for one request: its session, the runtime and the caller."""
 
-    def __init__(self, session: Session, runtime: Runtime, principal: Principal) -> None:
+    def __init__(self, session: Session, runtime: DialogsRuntime, principal: Principal) -> None:
         self.session = session
         self.runtime = runtime
         self.domain = runtime.domain
@@ -393,8 +395,6 @@ class DialogService:
         turn = self.dialogs.turn(dialog.id, number)
         if turn is None:
             raise NotFound(f"dialog {dialog_id} has no turn {number}", field="turn")
-        from ozmimic.auth.repository import AuditRepository
-
         AuditRepository(self.session).record(
             self.principal.label,
             "label.edit",
@@ -403,8 +403,6 @@ class DialogService:
             new=body.label,
             excluded=body.excluded,
         )
-        from ozmimic.review.history import record_turn_change
-
         # The workbench's label history keeps the value being replaced.
         record_turn_change(
             self.session,
@@ -430,8 +428,6 @@ class DialogService:
             self.runtime.models.get(self.session).policy is not None
         )
         mode, beta = engine.mode_change(dialog.mode, dialog.beta, body.mode, body.beta, has_policy)
-        from ozmimic.auth.repository import AuditRepository
-
         AuditRepository(self.session).record(
             self.principal.label,
             "dialog.mode",

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from ozmimic.app.runtime import RuntimeDep
 from ozmimic.auth.deps import AnyRole
 from ozmimic.domain import Domain
+from ozmimic.domain_api.runtime import RuntimeDep
 from ozmimic.domain_api.schemas import (
     DomainInfo,
     PanelButtonInfo,

@@ -9,8 +9,8 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Header, Query, Request
 from sse_starlette import EventSourceResponse
 
-from ozmimic.app.runtime import RuntimeDep
 from ozmimic.auth.deps import People
+from ozmimic.events.runtime import RuntimeDep
 from ozmimic.events.schemas import LiveEventOut
 
 router = APIRouter(prefix="/api/v1", tags=["events"])

@@ -11,12 +11,12 @@ from prometheus_client import CONTENT_TYPE_LATEST, REGISTRY, generate_latest
 from sqlalchemy import text
 from sqlalchemy.exc import SQLAlchemyError
 
-from ozmimic.app.runtime import RuntimeDep
 from ozmimic.auth.deps import RequireRole, get_principal
 from ozmimic.auth.principal import Principal
 from ozmimic.errors import ServiceError
 from ozmimic.ops import metrics
 from ozmimic.ops.network import is_loopback
+from ozmimic.ops.runtime import RuntimeDep
 from ozmimic.ops.schemas import Readiness
 from ozmimic.registry.repository import ModelVersionRepository
 

@@ -1,22 +1,22 @@
-"""/api/v1/models: versions, the active model, activation, retraining."""
+"""/api/v1/models: versions, the active model, activation.
+
+POST /api/v1/models/retrain is `ozmimic.retraining.router`'s: the retrain is that package's.
+"""
 
 from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Path, Request
-from starlette.concurrency import run_in_threadpool
+from fastapi import APIRouter, Path
 
-from ozmimic.app.runtime import RuntimeDep
 from ozmimic.auth.deps import Admins, People
 from ozmimic.db.session import ReadSessionDep, SessionDep, UnitOfWorkRoute
 from ozmimic.registry import service
+from ozmimic.registry.runtime import RuntimeDep
 from ozmimic.registry.schemas import (
     ActiveModelInfo,
     ModelExport,
     ModelVersionInfo,
-    RetrainRequest,
-    RetrainResponse,
 )
 
 router = APIRouter(prefix="/api/v1/models", tags=["models"], route_class=UnitOfWorkRoute)
@@ -49,25 +49,3 @@ def activate_model(
 ) -> ModelVersionInfo:
     """Make a version active at once, e.g. to roll back (admin)."""
     return service.activate(session, runtime, version_id, principal.label)
-
-
-@router.post("/retrain", operation_id="retrainModel", response_model=RetrainResponse)
-async def retrain_model(
-    principal: Admins, runtime: RuntimeDep, request: Request, body: RetrainRequest | None = None
-) -> RetrainResponse:
-    """EM + policy on the last H ended dialogs, gated on held-out teacher data; returns once
-    stored (and, if it passed the gate, active). 409 when busy or short of data (admin)."""
-    from ozmimic.retraining import RetrainJob
-
-    body = body or RetrainRequest()
-    executor = request.app.state.background.executor
-    job = RetrainJob(
-        trigger=f"api:{principal.label}",
-        actor=principal.label,
-        horizon=body.horizon,
-        learn_model=body.learn_model,
-        activate=body.activate,
-    )
-    # The retrain runs in the retrain process (or a worker thread), never on this loop.
-    outcome = await run_in_threadpool(executor.run, job)
-    return await run_in_threadpool(service.retrain_response, runtime, outcome)

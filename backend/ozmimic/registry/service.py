@@ -1,27 +1,21 @@
-"""Model versions: the hand-crafted seed, activation, and retraining on recorded dialogs."""
+"""Model versions: the hand-crafted seed, listing, export and activation."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
-
 from sqlalchemy.orm import Session
 
-from ozmimic.app.runtime import Runtime
 from ozmimic.auth.repository import AuditRepository
 from ozmimic.db.session import on_commit
-from ozmimic.dialogs.codec import evidence_fields as evidence_dict  # noqa: F401 (its old home)
-from ozmimic.dialogs.codec import evidence_of
 from ozmimic.domain import Domain
 from ozmimic.errors import Conflict, NotFound
-from ozmimic.orm import Dialog, ModelVersion, Turn
+from ozmimic.orm import ModelVersion
 from ozmimic.registry.repository import ModelVersionRepository
+from ozmimic.registry.runtime import RegistryRuntime
 from ozmimic.registry.schemas import (
     ActiveModelInfo,
     ModelExport,
     ModelVersionInfo,
     PolicySummary,
-    RetrainResponse,
     TabularCpdInfo,
 )
 
@@ -85,7 +79,12 @@ def _get(session: Session, version_id: int) -> ModelVersion:
     return version
 
 
-def active_info(session: Session, runtime: Runtime) -> ActiveModelInfo:
+def describe_version(session: Session, version_id: int) -> ModelVersionInfo:
+    """One stored version as the API answers it (404 when there is none)."""
+    return version_info(_get(session, version_id), ModelVersionRepository(session).active_id())
+
+
+def active_info(session: Session, runtime: RegistryRuntime) -> ActiveModelInfo:
     loaded = runtime.models.get(session)
     row = _get(session, loaded.version_id)
     policy = None
@@ -109,7 +108,9 @@ def export_version(session: Session, version_id: int) -> ModelExport:
     return ModelExport(version=version_info(row, active_id), theta=row.theta, policy=row.policy)
 
 
-def activate(session: Session, runtime: Runtime, version_id: int, actor: str) -> ModelVersionInfo:
+def activate(
+    session: Session, runtime: RegistryRuntime, version_id: int, actor: str
+) -> ModelVersionInfo:
     row = _get(session, version_id)
     if row.domain != runtime.domain.name:
         raise Conflict(
@@ -130,69 +131,3 @@ def activate(session: Session, runtime: Runtime, version_id: int, actor: str) ->
 
     on_commit(session, announce)
     return version_info(row, version_id)
-
-
-def is_teaching_dialog(dialog: Dialog) -> bool:
-    """A dialog whose visitor was sampled from θ (the console's teaching mode, paper
-    section 4 step 3): its labels teach the classifier, but its observations are θ's
-    own, so it neither informs EM nor measures how well a policy does with people."""
-    meta = dialog.meta or {}
-    return bool(meta.get("teaching")) or meta.get("user_type") == "model"
-
-
-def labeled_dialog(turns: Sequence[Turn]) -> Any:
-    """One dialog's reported turns, in order, as a LabeledDialog.
-
-    A turn counts once its act is decided and its observation reported, even an empty
-    one (nothing heard, nothing seen: still a turn of the dialog, so the acts after it
-    keep their places). Each turn carries the φ its wizard saw (``Turn.features``).
-    """
-    import numpy as np
-
-    from ozmimic.learning.dataset import LabeledDialog
-
-    observed = [t for t in sorted(turns, key=lambda t: t.turn) if is_reported(t)]
-    return LabeledDialog(
-        acts=[str(t.act) for t in observed],
-        evidence=[evidence_of(t.observation) for t in observed],
-        labels=[t.label for t in observed],
-        excluded=[bool(t.excluded) for t in observed],
-        shown=[
-            None if t.features is None else np.asarray(t.features, dtype=np.float64)
-            for t in observed
-        ],
-    )
-
-
-def is_reported(turn: Turn) -> bool:
-    """The turn's act is decided and its observation reported (``{}`` when empty)."""
-    return turn.act is not None and turn.observation is not None
-
-
-def labeled_dialogs(dialogs: Sequence[Dialog], turns: Sequence[Turn]) -> list[Any]:
-    """Recorded dialogs as the learning package's LabeledDialog (reported turns only);
-    dialogs with no reported turn are left out."""
-    by_dialog: dict[int, list[Turn]] = {}
-    for turn in turns:
-        if is_reported(turn):
-            by_dialog.setdefault(turn.dialog_id, []).append(turn)
-    return [labeled_dialog(by_dialog[d.id]) for d in dialogs if d.id in by_dialog]
-
-
-def retrain_response(runtime: Runtime, outcome: Any) -> RetrainResponse:
-    """A finished retrain (``ozmimic.retraining.RetrainOutcome``) as the API answers it.
-
-    The retrain itself runs in ``ozmimic.retraining`` (lock, window, gate, one-transaction
-    store); a retrain that stored nothing is a 409 naming why.
-    """
-    if outcome.version_id is None:
-        raise Conflict(outcome.reason, status=outcome.status)
-    with runtime.read_sessionmaker() as session:
-        row = _get(session, outcome.version_id)
-        info = version_info(row, ModelVersionRepository(session).active_id())
-    return RetrainResponse(
-        version=info,
-        activated=outcome.status == "activated",
-        seconds=outcome.seconds,
-        reason=outcome.reason,
-    )

@@ -13,7 +13,7 @@ import threading
 
 from sqlalchemy.orm import Session, sessionmaker
 
-from ozmimic.events.bus import EventBus, LiveEvent
+from ozmimic.bus.events import EventBus, LiveEvent
 from ozmimic.registry.cache import ActiveModelCache
 from ozmimic.registry.repository import ModelVersionRepository
 

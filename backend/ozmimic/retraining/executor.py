@@ -19,6 +19,9 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
+from ozmimic.db.engine import make_engine
+from ozmimic.domain import load_domain
+from ozmimic.ops.metrics import observe_retrain
 from ozmimic.retraining.job import Candidate, RetrainJob, RetrainOutcome, RetrainRunner
 from ozmimic.settings import Settings
 
@@ -54,8 +57,6 @@ def _child_init(settings: Settings, parent_pid: int) -> None:
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     # Heavy imports now, so the first retrain does not pay for them.
     import ozmimic.learning.retrain  # noqa: F401
-    from ozmimic.db.engine import make_engine
-    from ozmimic.domain import load_domain
 
     _child_runner = RetrainRunner(
         settings, make_engine(settings.database_url, pool_size=2), load_domain(settings.domain)
@@ -109,8 +110,6 @@ class RetrainExecutor:
         future.add_done_callback(lambda f: f.exception())
 
     def run(self, job: RetrainJob) -> RetrainOutcome:
-        from ozmimic.ops.metrics import observe_retrain
-
         started = time.perf_counter()
         outcome = self._run(job)
         if outcome.status != "skipped":

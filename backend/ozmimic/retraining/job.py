@@ -25,6 +25,7 @@ from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
 from ozmimic.auth.repository import AuditRepository
+from ozmimic.db.engine import make_sessionmaker
 from ozmimic.db.session import on_commit
 from ozmimic.domain import Domain
 from ozmimic.orm import ModelVersion
@@ -124,8 +125,6 @@ class RetrainRunner:
         domain: Domain,
         on_activated: Callable[[], None] | None = None,
     ) -> None:
-        from ozmimic.db.engine import make_sessionmaker
-
         self.settings = settings
         self.engine = engine
         self.domain = domain

@@ -11,8 +11,55 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from ozmimic.dialogs.codec import evidence_of
 from ozmimic.orm import Dialog, Turn
-from ozmimic.registry.service import is_teaching_dialog, labeled_dialogs
+
+
+def is_teaching_dialog(dialog: Dialog) -> bool:
+    """A dialog whose visitor was sampled from θ (the console's teaching mode, paper
+    section 4 step 3): its labels teach the classifier, but its observations are θ's
+    own, so it neither informs EM nor measures how well a policy does with people."""
+    meta = dialog.meta or {}
+    return bool(meta.get("teaching")) or meta.get("user_type") == "model"
+
+
+def labeled_dialog(turns: Sequence[Turn]) -> Any:
+    """One dialog's reported turns, in order, as a LabeledDialog.
+
+    A turn counts once its act is decided and its observation reported, even an empty
+    one (nothing heard, nothing seen: still a turn of the dialog, so the acts after it
+    keep their places). Each turn carries the φ its wizard saw (``Turn.features``).
+    """
+    import numpy as np
+
+    from ozmimic.learning.dataset import LabeledDialog
+
+    observed = [t for t in sorted(turns, key=lambda t: t.turn) if is_reported(t)]
+    return LabeledDialog(
+        acts=[str(t.act) for t in observed],
+        evidence=[evidence_of(t.observation) for t in observed],
+        labels=[t.label for t in observed],
+        excluded=[bool(t.excluded) for t in observed],
+        shown=[
+            None if t.features is None else np.asarray(t.features, dtype=np.float64)
+            for t in observed
+        ],
+    )
+
+
+def is_reported(turn: Turn) -> bool:
+    """The turn's act is decided and its observation reported (``{}`` when empty)."""
+    return turn.act is not None and turn.observation is not None
+
+
+def labeled_dialogs(dialogs: Sequence[Dialog], turns: Sequence[Turn]) -> list[Any]:
+    """Recorded dialogs as the learning package's LabeledDialog (reported turns only);
+    dialogs with no reported turn are left out."""
+    by_dialog: dict[int, list[Turn]] = {}
+    for turn in turns:
+        if is_reported(turn):
+            by_dialog.setdefault(turn.dialog_id, []).append(turn)
+    return [labeled_dialog(by_dialog[d.id]) for d in dialogs if d.id in by_dialog]
 
 
 @dataclass

@@ -14,15 +14,15 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
-from ozmimic.app.runtime import Runtime
 from ozmimic.db.base import aware
 from ozmimic.dialogs.codec import evidence_of
 from ozmimic.errors import Conflict, InvalidInput, NotFound
 from ozmimic.orm import Dialog, ModelVersion, Turn
 from ozmimic.registry.cache import LoadedModel, build_loaded_model
 from ozmimic.registry.repository import ModelVersionRepository
-from ozmimic.registry.service import is_reported, is_teaching_dialog, labeled_dialogs
+from ozmimic.retraining.window import is_reported, is_teaching_dialog, labeled_dialogs
 from ozmimic.review.repository import DialogFilter, ReviewRepository
+from ozmimic.review.runtime import ReviewRuntime
 from ozmimic.review.schemas import (
     AccuracyHistory,
     ActMetrics,
@@ -75,7 +75,7 @@ def observed_prefix(turns: Sequence[Turn]) -> list[Turn]:
 class Evaluator:
     """Figures for the dashboard and the replay's counterfactual column."""
 
-    def __init__(self, session: Session, runtime: Runtime) -> None:
+    def __init__(self, session: Session, runtime: ReviewRuntime) -> None:
         self.session = session
         self.runtime = runtime
         self.repo = ReviewRepository(session)

@@ -10,14 +10,15 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Depends, Path, Query, UploadFile
 from fastapi.responses import PlainTextResponse, StreamingResponse
 
-from ozmimic.app.runtime import Runtime, RuntimeDep
 from ozmimic.auth.deps import People, RequireRole
 from ozmimic.auth.principal import Principal
 from ozmimic.db.session import ReadSessionDep, SessionDep, UnitOfWorkRoute
 from ozmimic.errors import InvalidInput
+from ozmimic.registry.repository import ModelVersionRepository
 from ozmimic.review import transfer
 from ozmimic.review.evaluation import Evaluator
 from ozmimic.review.repository import DialogFilter, ReviewRepository
+from ozmimic.review.runtime import ReviewRuntime, RuntimeDep
 from ozmimic.review.schemas import (
     TAG_PATTERN,
     AccuracyHistory,
@@ -325,12 +326,12 @@ def get_interventions(
 
 
 # ---- export and import -------------------------------------------------------------------------
-def _export_ids(runtime: Runtime, filters: DialogFilter) -> list[int]:
+def _export_ids(runtime: ReviewRuntime, filters: DialogFilter) -> list[int]:
     with runtime.read_sessionmaker() as session:
         return ReviewRepository(session).dialog_ids(filters, MAX_EXPORT_DIALOGS)
 
 
-def _streamed(runtime: Runtime, ids: list[int], kind: str) -> Iterator[str]:
+def _streamed(runtime: ReviewRuntime, ids: list[int], kind: str) -> Iterator[str]:
     # Its own read session: the request's session is closed before the body streams.
     with runtime.read_sessionmaker() as session:
         if kind == "jsonl":
@@ -340,7 +341,7 @@ def _streamed(runtime: Runtime, ids: list[int], kind: str) -> Iterator[str]:
 
 
 def _attachment(
-    runtime: Runtime, filters: DialogFilter, kind: str, media_type: str, filename: str
+    runtime: ReviewRuntime, filters: DialogFilter, kind: str, media_type: str, filename: str
 ) -> StreamingResponse:
     """The filtered dialogs streamed as a download."""
     return StreamingResponse(
@@ -405,8 +406,6 @@ def export_model_json(
     runtime: RuntimeDep,
 ) -> PlainTextResponse:
     """θ (DialogModel.to_dict) and the policy (ImitationPolicy.to_dict) of a version."""
-    from ozmimic.registry.repository import ModelVersionRepository
-
     loaded = model_for(session, runtime, None if version == "active" else int(version))
     row = ModelVersionRepository(session).get(loaded.version_id)
     body = {

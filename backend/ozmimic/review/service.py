@@ -14,7 +14,6 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
-from ozmimic.app.runtime import Runtime
 from ozmimic.auth.principal import Principal
 from ozmimic.auth.repository import AuditRepository
 from ozmimic.db.base import utcnow
@@ -24,6 +23,7 @@ from ozmimic.orm import AnnotationEvent, Dialog, DialogNote, DialogTag, Turn
 from ozmimic.registry.cache import LoadedModel
 from ozmimic.registry.repository import ModelVersionRepository
 from ozmimic.review.repository import DialogFilter, ReviewRepository
+from ozmimic.review.runtime import ReviewRuntime
 from ozmimic.review.schemas import (
     Agreement,
     AnnotationEventOut,
@@ -40,7 +40,7 @@ from ozmimic.review.schemas import (
 )
 
 
-def model_for(session: Session, runtime: Runtime, version_id: int | None) -> LoadedModel:
+def model_for(session: Session, runtime: ReviewRuntime, version_id: int | None) -> LoadedModel:
     """The model version a dialog ran with (the active one for imported dialogs)."""
     if version_id is None:
         return runtime.models.get(session)
@@ -55,7 +55,7 @@ _INITIAL_BELIEFS: weakref.WeakKeyDictionary[Any, dict[int, Any]] = weakref.WeakK
 _INITIAL_LOCK = threading.Lock()
 
 
-def initial_belief(session: Session, runtime: Runtime, version_id: int | None) -> Any:
+def initial_belief(session: Session, runtime: ReviewRuntime, version_id: int | None) -> Any:
     """Marginals of b_0 under a version, cached: building a tracker costs milliseconds."""
     loaded = None
     if version_id is None:
@@ -128,7 +128,7 @@ def cohen_kappa(pairs: list[tuple[str, str]]) -> tuple[float | None, float | Non
 class ReviewService:
     """The workbench's operations for one request: its session, the runtime, the caller."""
 
-    def __init__(self, session: Session, runtime: Runtime, principal: Principal) -> None:
+    def __init__(self, session: Session, runtime: ReviewRuntime, principal: Principal) -> None:
         self.session = session
         self.runtime = runtime
         self.principal = principal

@@ -19,9 +19,9 @@ from collections.abc import Callable
 from typing import Any
 
 import psycopg
-from sqlalchemy.engine import make_url
 
-from ozmimic.events.bus import EventBus, LiveEvent
+from ozmimic.bus.events import EventBus, LiveEvent
+from ozmimic.db.engine import psycopg_conninfo
 
 log = logging.getLogger("ozmimic.events")
 
@@ -29,11 +29,6 @@ CHANNEL = "ozmimic_events"
 # NOTIFY payloads are limited to 8000 bytes; larger events travel without their payload.
 MAX_PAYLOAD_BYTES = 7800
 NOT_RELAYED = frozenset({"model.activated"})
-
-
-def psycopg_conninfo(database_url: str) -> str:
-    """``postgresql+psycopg://…`` (SQLAlchemy) → ``postgresql://…`` (libpq)."""
-    return make_url(database_url).set(drivername="postgresql").render_as_string(hide_password=False)
 
 
 def encode(event: LiveEvent, origin: str) -> str:

@@ -1,0 +1,59 @@
+"""What the turn loop needs from the process: the part of the runtime it uses.
+
+The process's `ozmimic.app.runtime.Runtime` provides it (mypy checks that in
+`ozmimic.app.runtime`); this package never imports the app, so the app may import it.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Protocol
+
+from fastapi import Depends, Request
+from sqlalchemy import Engine, orm
+from sqlalchemy.orm import Session
+
+from ozmimic.bus.events import EventBus
+from ozmimic.bus.waiters import DialogWaiters
+from ozmimic.dialogs.alarm import DeadlineAlarm
+from ozmimic.domain import Domain
+from ozmimic.registry.cache import ActiveModelCache
+from ozmimic.settings import Settings
+
+
+class DialogsRuntime(Protocol):
+    """Read-only: the process builds these once, in the app's lifespan."""
+
+    @property
+    def settings(self) -> Settings: ...
+
+    @property
+    def domain(self) -> Domain: ...
+
+    @property
+    def engine(self) -> Engine: ...
+
+    @property
+    def sessionmaker(self) -> orm.sessionmaker[Session]: ...
+
+    @property
+    def read_sessionmaker(self) -> orm.sessionmaker[Session]: ...
+
+    @property
+    def models(self) -> ActiveModelCache: ...
+
+    @property
+    def bus(self) -> EventBus: ...
+
+    @property
+    def waiters(self) -> DialogWaiters: ...
+
+    @property
+    def deadline_alarm(self) -> DeadlineAlarm: ...
+
+
+async def get_runtime(request: Request) -> DialogsRuntime:
+    runtime: DialogsRuntime = request.app.state.runtime
+    return runtime
+
+
+RuntimeDep = Annotated[DialogsRuntime, Depends(get_runtime)]

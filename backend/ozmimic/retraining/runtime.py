@@ -1,0 +1,28 @@
+"""What the retrain endpoint needs from the process: the part of the runtime it uses.
+
+The process's `ozmimic.app.runtime.Runtime` provides it (mypy checks that in
+`ozmimic.app.runtime`); this package never imports the app, so the app may import it.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Protocol
+
+from fastapi import Depends, Request
+from sqlalchemy import orm
+from sqlalchemy.orm import Session
+
+
+class RetrainingRuntime(Protocol):
+    """Read-only: the process builds these once, in the app's lifespan."""
+
+    @property
+    def read_sessionmaker(self) -> orm.sessionmaker[Session]: ...
+
+
+async def get_runtime(request: Request) -> RetrainingRuntime:
+    runtime: RetrainingRuntime = request.app.state.runtime
+    return runtime
+
+
+RuntimeDep = Annotated[RetrainingRuntime, Depends(get_runtime)]

@@ -1,0 +1,41 @@
+"""What the workbench needs from the process: the part of the runtime it uses.
+
+The process's `ozmimic.app.runtime.Runtime` provides it (mypy checks that in
+`ozmimic.app.runtime`); this package never imports the app, so the app may import it.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Protocol
+
+from fastapi import Depends, Request
+from sqlalchemy import orm
+from sqlalchemy.orm import Session
+
+from ozmimic.bus.events import EventBus
+from ozmimic.domain import Domain
+from ozmimic.registry.cache import ActiveModelCache
+
+
+class ReviewRuntime(Protocol):
+    """Read-only: the process builds these once, in the app's lifespan."""
+
+    @property
+    def domain(self) -> Domain: ...
+
+    @property
+    def read_sessionmaker(self) -> orm.sessionmaker[Session]: ...
+
+    @property
+    def models(self) -> ActiveModelCache: ...
+
+    @property
+    def bus(self) -> EventBus: ...
+
+
+async def get_runtime(request: Request) -> ReviewRuntime:
+    runtime: ReviewRuntime = request.app.state.runtime
+    return runtime
+
+
+RuntimeDep = Annotated[ReviewRuntime, Depends(get_runtime)]
