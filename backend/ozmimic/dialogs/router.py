@@ -19,6 +19,7 @@ from ozmimic.db.session import (
 )
 from ozmimic.dialogs.activity import POLL_ACTIVITY
 from ozmimic.dialogs.idempotency import IdempotentRequest, check_key
+from ozmimic.dialogs.runtime import DialogsRuntime, RuntimeDep
 from ozmimic.dialogs.schemas import (
     DecisionIn,
     DecisionResult,
@@ -36,7 +37,6 @@ from ozmimic.dialogs.schemas import (
     UnlabeledTurn,
 )
 from ozmimic.dialogs.service import DialogService
-from ozmimic.runtime import Runtime, RuntimeDep
 
 router = APIRouter(prefix="/api/v1/dialogs", tags=["dialogs"], route_class=UnitOfWorkRoute)
 
@@ -125,7 +125,7 @@ def get_dialog(
     return DialogService(session, runtime, principal).detail(dialog_id)
 
 
-def _poll_once(runtime: Runtime, principal: Principal, dialog_id: int) -> NextAction | None:
+def _poll_once(runtime: DialogsRuntime, principal: Principal, dialog_id: int) -> NextAction | None:
     with runtime.read_sessionmaker() as session:
         return DialogService(session, runtime, principal).next_action(dialog_id)
 

@@ -19,6 +19,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from ozmimic.auth.principal import Principal
+from ozmimic.auth.repository import AuditRepository
 from ozmimic.db.base import aware, utcnow
 from ozmimic.db.session import on_commit
 from ozmimic.dialogs import engine
@@ -34,7 +35,9 @@ from ozmimic.dialogs.engine import (
     Wake,
 )
 from ozmimic.dialogs.idempotency import IdempotentRequest
+from ozmimic.dialogs.label_history import record_turn_change
 from ozmimic.dialogs.repository import DialogRepository, TurnLoopState
+from ozmimic.dialogs.runtime import DialogsRuntime
 from ozmimic.dialogs.schemas import (
     DecisionIn,
     DecisionResult,
@@ -52,15 +55,14 @@ from ozmimic.dialogs.schemas import (
     UnlabeledTurn,
 )
 from ozmimic.errors import Conflict, Forbidden, NotFound
-from ozmimic.models import Dialog, Turn
-from ozmimic.runtime import Runtime
+from ozmimic.orm import Dialog, Turn
 
 log = logging.getLogger("ozmimic.deadlines")
 
 SYSTEM = Principal(kind="system", id=0, name="deadlines", role="admin")
 
 
-def commit_due_proposals(runtime: Runtime, limit: int) -> int:
+def commit_due_proposals(runtime: DialogsRuntime, limit: int) -> int:
     """Commit every supervised proposal whose deadline has come.
 
     All due proposals go in one write transaction: deadlines cluster (robots that started
@@ -192,7 +194,7 @@ def turn_out(turn: Turn) -> TurnOut:
 class DialogService:
     """Dialog operations for one request: its session, the runtime and the caller."""
 
-    def __init__(self, session: Session, runtime: Runtime, principal: Principal) -> None:
+    def __init__(self, session: Session, runtime: DialogsRuntime, principal: Principal) -> None:
         self.session = session
         self.runtime = runtime
         self.domain = runtime.domain
@@ -413,8 +415,6 @@ class DialogService:
         turn = self.dialogs.turn(dialog.id, number)
         if turn is None:
             raise NotFound(f"dialog {dialog_id} has no turn {number}", field="turn")
-        from ozmimic.auth.repository import AuditRepository
-
         AuditRepository(self.session).record(
             self.principal.label,
             "label.edit",
@@ -423,8 +423,6 @@ class DialogService:
             new=body.label,
             excluded=body.excluded,
         )
-        from ozmimic.review.history import record_turn_change
-
         # The workbench's label history keeps the value being replaced.
         record_turn_change(
             self.session,
@@ -450,8 +448,6 @@ class DialogService:
             self.runtime.models.get(self.session).policy is not None
         )
         mode, beta = engine.mode_change(dialog.mode, dialog.beta, body.mode, body.beta, has_policy)
-        from ozmimic.auth.repository import AuditRepository
-
         AuditRepository(self.session).record(
             self.principal.label,
             "dialog.mode",

@@ -6,6 +6,7 @@ from fastapi import APIRouter
 
 from ozmimic.auth.deps import AnyRole
 from ozmimic.domain import Domain
+from ozmimic.domain_api.runtime import RuntimeDep
 from ozmimic.domain_api.schemas import (
     DomainInfo,
     PanelButtonInfo,
@@ -15,7 +16,6 @@ from ozmimic.domain_api.schemas import (
     UserActInfo,
     VariableInfo,
 )
-from ozmimic.runtime import RuntimeDep
 
 router = APIRouter(prefix="/api/v1", tags=["domain"])
 

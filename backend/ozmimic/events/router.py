@@ -10,8 +10,8 @@ from fastapi import APIRouter, Header, Query, Request
 from sse_starlette import EventSourceResponse
 
 from ozmimic.auth.deps import People
+from ozmimic.events.runtime import RuntimeDep
 from ozmimic.events.schemas import LiveEventOut
-from ozmimic.runtime import RuntimeDep
 
 router = APIRouter(prefix="/api/v1", tags=["events"])
 

@@ -14,11 +14,11 @@ from sqlalchemy.exc import SQLAlchemyError
 from ozmimic.auth.deps import RequireRole, get_principal
 from ozmimic.auth.principal import Principal
 from ozmimic.errors import ServiceError
-from ozmimic.models_registry.repository import ModelVersionRepository
-from ozmimic.network import is_loopback
 from ozmimic.ops import metrics
+from ozmimic.ops.network import is_loopback
+from ozmimic.ops.runtime import RuntimeDep
 from ozmimic.ops.schemas import Readiness
-from ozmimic.runtime import RuntimeDep
+from ozmimic.registry.repository import ModelVersionRepository
 
 router = APIRouter(tags=["operations"])
 log = logging.getLogger("ozmimic.ops")
