@@ -44,7 +44,7 @@ from tests.fixtures.seeding import seed_accounts
 from ozmimic.app import create_app
 from ozmimic.belief import BeliefTracker, DialogModel, Evidence
 from ozmimic.db.migrate import upgrade
-from ozmimic.dialogs.service import marginals_json
+from ozmimic.dialogs.engine import marginals_json
 from ozmimic.domain import load_domain
 from ozmimic.settings import Settings
 
