@@ -9,19 +9,25 @@ proposal is committed once. The baseline in the same run is the wizard path: a w
 decision → the robot's long-poll returning it. Prints the baseline, the counts, and last
 the p99 offset (goal: within 50 ms, none early, none twice).
 
-    .venv/bin/python bench/supervised.py [--robots 16] [--turns 8] [--countdown 1.0]
+    .venv/bin/python bench/supervised.py [--robots 16] [--turns 8] [--countdown 1.0] [--in-process]
+
+Each robot runs in a process of its own, as robots on their own machines would; with
+``--in-process`` they are threads of this one, and their shared GIL adds to the offsets.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import statistics
 import sys
 import tempfile
 import threading
 import time
 from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +66,21 @@ def listen(url: str, token: str, seen: list[dict[str, Any]], stop: threading.Eve
                 return
 
 
+@dataclass
+class RobotResult:
+    offsets: list[float]  # ms, arrival − deadline
+    received: Counter[tuple[int, int]]  # (dialog, turn) → acts received
+    waiting_for: Counter[str]
+    errors: list[str]
+
+
+def run_robot(url: str, token: str, name: str, turns: int) -> RobotResult:
+    """One robot in a process of its own (real robots share no interpreter, so no GIL)."""
+    robot = SupervisedRobot(url, token, name, turns)
+    robot.run()
+    return robot.result()
+
+
 class SupervisedRobot:
     """Runs supervised dialogs for `turns` turns; nobody decides anything."""
 
@@ -72,6 +93,9 @@ class SupervisedRobot:
         self.received: Counter[tuple[int, int]] = Counter()
         self.waiting_for: Counter[str] = Counter()
         self.errors: list[str] = []
+
+    def result(self) -> RobotResult:
+        return RobotResult(self.offsets, self.received, self.waiting_for, self.errors)
 
     def run(self) -> None:
         try:
@@ -146,6 +170,11 @@ def main() -> None:
     parser.add_argument("--turns", type=int, default=8, help="committed turns per robot")
     parser.add_argument("--countdown", type=float, default=1.0, help="default countdown (s)")
     parser.add_argument("--baseline-rounds", type=int, default=30)
+    parser.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the robots as threads of this process (their shared GIL adds to the offsets)",
+    )
     args = parser.parse_args()
 
     from tests.fixtures import live_server
@@ -177,26 +206,38 @@ def main() -> None:
             )
             listener.start()
             time.sleep(0.5)
-            robots = [
-                SupervisedRobot(server.url, credentials.robot_token, name, args.turns)
-                for _ in range(args.robots)
-            ]
-            threads = [threading.Thread(target=r.run) for r in robots]
             started = time.perf_counter()
-            for thread in threads:
-                thread.start()
-            for thread in threads:
-                thread.join()
+            if args.in_process:
+                robots = [
+                    SupervisedRobot(server.url, credentials.robot_token, name, args.turns)
+                    for _ in range(args.robots)
+                ]
+                threads = [threading.Thread(target=r.run) for r in robots]
+                for thread in threads:
+                    thread.start()
+                for thread in threads:
+                    thread.join()
+                results = [r.result() for r in robots]
+            else:
+                spawn = multiprocessing.get_context("spawn")
+                with ProcessPoolExecutor(args.robots, mp_context=spawn) as pool:
+                    futures = [
+                        pool.submit(
+                            run_robot, server.url, credentials.robot_token, name, args.turns
+                        )
+                        for _ in range(args.robots)
+                    ]
+                    results = [f.result() for f in futures]
             wall = time.perf_counter() - started
             time.sleep(args.countdown + 0.5)  # a second commit would have come by now
             stop.set()
         finally:
             server.stop()
-    errors = [e for r in robots for e in r.errors]
-    offsets = [o for r in robots for o in r.offsets]
+    errors = [e for r in results for e in r.errors]
+    offsets = [o for r in results for o in r.offsets]
     received: Counter[tuple[int, int]] = Counter()
     waits: Counter[str] = Counter()
-    for r in robots:
+    for r in results:
         received.update(r.received)
         waits.update(r.waiting_for)
     committed = Counter(
