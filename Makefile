@@ -23,11 +23,15 @@ $(UV):
 	$(PYTHON) -m venv .tools
 	.tools/bin/pip install -q --disable-pip-version-check uv==$(UV_VERSION)
 
-$(VENV)/.synced: pyproject.toml uv.lock | $(UV)
-	UV_PYTHON_DOWNLOADS=never $(UV) sync --frozen --python $(PYTHON)
+# Bytecode is compiled once, here: with PYTHONDONTWRITEBYTECODE set (as on our CI machines)
+# every process would otherwise compile scikit-learn, SciPy, pandas and FastAPI from source
+# each time it starts (about 9 of a server's 13 seconds to ready, for every test server).
+$(VENV)/.synced: pyproject.toml uv.lock Makefile | $(UV)
+	UV_PYTHON_DOWNLOADS=never $(UV) sync --frozen --compile-bytecode --python $(PYTHON)
 	@touch $@
 
 python: $(VENV)/.synced
+	@$(VENV)/bin/python -m compileall -q -j 0 backend tests bench > /dev/null
 
 frontend/dist/index.html: $(FRONTEND_SOURCES)
 	@if [ -f frontend/package.json ]; then \
