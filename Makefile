@@ -14,7 +14,7 @@ FRONTEND_SOURCES := $(shell find frontend/src frontend/index.html frontend/packa
 
 help:
 	@echo "make run    install everything and serve http://$(HOST):$(PORT) (SQLite)"
-	@echo "make test   install everything and run every test"
+	@echo "make test   install everything and run every test (TEST_WORKERS=3 in parallel)"
 	@echo "make test-unit  the quick loop: unit tests not marked slow (under a minute)"
 	@echo "make lint   ruff + mypy + tsc"
 	@echo "make bench  run the benchmarks in bench/"
@@ -48,8 +48,12 @@ setup: python frontend
 run: setup
 	$(VENV)/bin/ozmimic serve --host $(HOST) --port $(PORT)
 
+# Three workers on two cores: much of a test's time is waiting (servers starting, deadlines,
+# long-polls). A file stays on one worker (its module fixtures are made once).
+TEST_WORKERS ?= 3
+
 test: setup browser
-	$(VENV)/bin/pytest $(PYTEST_ARGS)
+	$(VENV)/bin/pytest -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 # The quick loop: no server, no browser, no PostgreSQL, nothing marked slow.
 test-unit: python
