@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Annotated
 
-from fastapi import Depends, Request
+from fastapi import Depends
 from sqlalchemy import Engine, orm
 from sqlalchemy.orm import Session
 
@@ -20,6 +20,7 @@ from ozmimic.auth.revocation import RevocationWatch
 from ozmimic.auth.runtime import AuthRuntime
 from ozmimic.bus.events import EventBus
 from ozmimic.bus.waiters import DialogWaiters
+from ozmimic.db.session import process_runtime
 from ozmimic.demo.runtime import DemoRuntime
 from ozmimic.dialogs.alarm import DeadlineAlarm
 from ozmimic.dialogs.runtime import DialogsRuntime
@@ -53,12 +54,7 @@ class Runtime:
     deadline_alarm: DeadlineAlarm = field(default_factory=DeadlineAlarm)
 
 
-async def get_runtime(request: Request) -> Runtime:
-    runtime: Runtime = request.app.state.runtime
-    return runtime
-
-
-RuntimeDep = Annotated[Runtime, Depends(get_runtime)]
+RuntimeDep = Annotated[Runtime, Depends(process_runtime)]
 
 
 AreaRuntimes = tuple[

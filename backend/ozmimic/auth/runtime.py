@@ -8,11 +8,12 @@ from __future__ import annotations
 
 from typing import Annotated, Protocol
 
-from fastapi import Depends, Request
+from fastapi import Depends
 from sqlalchemy import orm
 from sqlalchemy.orm import Session
 
 from ozmimic.auth.revocation import RevocationWatch
+from ozmimic.db.session import process_runtime
 from ozmimic.settings import Settings
 
 
@@ -32,9 +33,4 @@ class AuthRuntime(Protocol):
     def revocations(self) -> RevocationWatch: ...
 
 
-async def get_runtime(request: Request) -> AuthRuntime:
-    runtime: AuthRuntime = request.app.state.runtime
-    return runtime
-
-
-RuntimeDep = Annotated[AuthRuntime, Depends(get_runtime)]
+RuntimeDep = Annotated[AuthRuntime, Depends(process_runtime)]

@@ -68,6 +68,13 @@ def _rollback(session: Session) -> None:
         session.close()
 
 
+async def process_runtime(request: Request) -> Any:
+    """The runtime the app's lifespan built. Each area types it as its own Protocol
+    (``RuntimeDep = Annotated[AreaRuntime, Depends(process_runtime)]``), so no area
+    imports the app that assembles them."""
+    return request.app.state.runtime
+
+
 async def get_session(request: Request) -> AsyncIterator[Session]:
     """The request's session, committed before the response is sent.
 

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 from typing import Annotated, Protocol
 
-from fastapi import Depends, Request
+from fastapi import Depends
 from sqlalchemy import orm
 from sqlalchemy.orm import Session
 
+from ozmimic.db.session import process_runtime
 from ozmimic.domain import Domain
 
 
@@ -25,9 +26,4 @@ class DemoRuntime(Protocol):
     def sessionmaker(self) -> orm.sessionmaker[Session]: ...
 
 
-async def get_runtime(request: Request) -> DemoRuntime:
-    runtime: DemoRuntime = request.app.state.runtime
-    return runtime
-
-
-RuntimeDep = Annotated[DemoRuntime, Depends(get_runtime)]
+RuntimeDep = Annotated[DemoRuntime, Depends(process_runtime)]

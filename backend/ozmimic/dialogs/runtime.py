@@ -8,12 +8,13 @@ from __future__ import annotations
 
 from typing import Annotated, Protocol
 
-from fastapi import Depends, Request
+from fastapi import Depends
 from sqlalchemy import Engine, orm
 from sqlalchemy.orm import Session
 
 from ozmimic.bus.events import EventBus
 from ozmimic.bus.waiters import DialogWaiters
+from ozmimic.db.session import process_runtime
 from ozmimic.dialogs.alarm import DeadlineAlarm
 from ozmimic.domain import Domain
 from ozmimic.registry.cache import ActiveModelCache
@@ -51,9 +52,4 @@ class DialogsRuntime(Protocol):
     def deadline_alarm(self) -> DeadlineAlarm: ...
 
 
-async def get_runtime(request: Request) -> DialogsRuntime:
-    runtime: DialogsRuntime = request.app.state.runtime
-    return runtime
-
-
-RuntimeDep = Annotated[DialogsRuntime, Depends(get_runtime)]
+RuntimeDep = Annotated[DialogsRuntime, Depends(process_runtime)]

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 from typing import Annotated, Protocol
 
-from fastapi import Depends, Request
+from fastapi import Depends
 
+from ozmimic.db.session import process_runtime
 from ozmimic.domain import Domain
 
 
@@ -20,9 +21,4 @@ class DomainApiRuntime(Protocol):
     def domain(self) -> Domain: ...
 
 
-async def get_runtime(request: Request) -> DomainApiRuntime:
-    runtime: DomainApiRuntime = request.app.state.runtime
-    return runtime
-
-
-RuntimeDep = Annotated[DomainApiRuntime, Depends(get_runtime)]
+RuntimeDep = Annotated[DomainApiRuntime, Depends(process_runtime)]

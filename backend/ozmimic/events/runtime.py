@@ -8,9 +8,10 @@ from __future__ import annotations
 
 from typing import Annotated, Protocol
 
-from fastapi import Depends, Request
+from fastapi import Depends
 
 from ozmimic.bus.events import EventBus
+from ozmimic.db.session import process_runtime
 
 
 class EventsRuntime(Protocol):
@@ -20,9 +21,4 @@ class EventsRuntime(Protocol):
     def bus(self) -> EventBus: ...
 
 
-async def get_runtime(request: Request) -> EventsRuntime:
-    runtime: EventsRuntime = request.app.state.runtime
-    return runtime
-
-
-RuntimeDep = Annotated[EventsRuntime, Depends(get_runtime)]
+RuntimeDep = Annotated[EventsRuntime, Depends(process_runtime)]

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 from typing import Annotated, Protocol
 
-from fastapi import Depends, Request
+from fastapi import Depends
 from sqlalchemy import orm
 from sqlalchemy.orm import Session
 
+from ozmimic.db.session import process_runtime
 from ozmimic.registry.cache import ActiveModelCache
 
 
@@ -25,9 +26,4 @@ class OpsRuntime(Protocol):
     def models(self) -> ActiveModelCache: ...
 
 
-async def get_runtime(request: Request) -> OpsRuntime:
-    runtime: OpsRuntime = request.app.state.runtime
-    return runtime
-
-
-RuntimeDep = Annotated[OpsRuntime, Depends(get_runtime)]
+RuntimeDep = Annotated[OpsRuntime, Depends(process_runtime)]

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 from typing import Annotated, Protocol
 
-from fastapi import Depends, Request
+from fastapi import Depends
 from sqlalchemy import orm
 from sqlalchemy.orm import Session
+
+from ozmimic.db.session import process_runtime
 
 
 class RetrainingRuntime(Protocol):
@@ -20,9 +22,4 @@ class RetrainingRuntime(Protocol):
     def read_sessionmaker(self) -> orm.sessionmaker[Session]: ...
 
 
-async def get_runtime(request: Request) -> RetrainingRuntime:
-    runtime: RetrainingRuntime = request.app.state.runtime
-    return runtime
-
-
-RuntimeDep = Annotated[RetrainingRuntime, Depends(get_runtime)]
+RuntimeDep = Annotated[RetrainingRuntime, Depends(process_runtime)]

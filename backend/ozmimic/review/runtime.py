@@ -8,11 +8,12 @@ from __future__ import annotations
 
 from typing import Annotated, Protocol
 
-from fastapi import Depends, Request
+from fastapi import Depends
 from sqlalchemy import orm
 from sqlalchemy.orm import Session
 
 from ozmimic.bus.events import EventBus
+from ozmimic.db.session import process_runtime
 from ozmimic.domain import Domain
 from ozmimic.registry.cache import ActiveModelCache
 
@@ -33,9 +34,4 @@ class ReviewRuntime(Protocol):
     def bus(self) -> EventBus: ...
 
 
-async def get_runtime(request: Request) -> ReviewRuntime:
-    runtime: ReviewRuntime = request.app.state.runtime
-    return runtime
-
-
-RuntimeDep = Annotated[ReviewRuntime, Depends(get_runtime)]
+RuntimeDep = Annotated[ReviewRuntime, Depends(process_runtime)]
