@@ -10,7 +10,7 @@ import pytest
 from playwright.sync_api import Page, expect
 from tests.e2e.conftest import ROOT, log_in, open_console, robot_of, wizard_of
 from tests.e2e.demo_server import DemoServer, demo_server
-from tests.e2e.helpers import LongPoll
+from tests.e2e.helpers import LongPoll, Rest
 from tests.fixtures.live_server import LiveServer
 
 pytestmark = pytest.mark.e2e
@@ -46,6 +46,11 @@ def _deadline_of(pending: dict[str, object]) -> float:
     return datetime.fromisoformat(deadline).timestamp()
 
 
+def _switch_to_supervised(wizard: Rest, dialog_id: int) -> None:
+    switched = wizard.ok("PATCH", f"/api/v1/dialogs/{dialog_id}", json={"mode": "supervised"})
+    assert switched["mode"] == "supervised" and switched["pending"] is not None
+
+
 def test_supervised_mode_shows_the_servers_clock_and_the_robot_gets_the_proposal(
     page: Page, trained: LiveServer
 ) -> None:
@@ -76,9 +81,11 @@ def test_with_the_console_closed_the_robot_still_gets_its_act_at_the_deadline(
     page: Page, trained: LiveServer
 ) -> None:
     robot, wizard = robot_of(trained), wizard_of(trained)
-    dialog = robot.open_dialog(mode="supervised")
+    dialog = robot.open_dialog()
     suggested = dialog["suggestion"]["action"]
     open_console(page, trained, dialog["id"])
+    # The clock starts once the console watches (logging in may outlast a 3 s countdown).
+    _switch_to_supervised(wizard, dialog["id"])
     expect(page.get_by_role("timer")).to_have_attribute("data-action", suggested)
     page.context.close()  # nobody watches any more
     pending = wizard.ok("GET", f"/api/v1/dialogs/{dialog['id']}")["pending"]
@@ -91,8 +98,9 @@ def test_with_the_console_closed_the_robot_still_gets_its_act_at_the_deadline(
 
 def test_escape_holds_the_servers_clock(page: Page, trained: LiveServer) -> None:
     robot, wizard = robot_of(trained), wizard_of(trained)
-    dialog = robot.open_dialog(mode="supervised")
+    dialog = robot.open_dialog()
     open_console(page, trained, dialog["id"])
+    _switch_to_supervised(wizard, dialog["id"])
     expect(page.get_by_role("timer")).to_be_visible()
     page.locator("body").press("Escape")
     expect(page.get_by_test_id("proposal")).to_have_attribute("data-held", "true")
