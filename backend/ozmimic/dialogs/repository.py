@@ -26,9 +26,6 @@ from ozmimic.dialogs.engine import DialogState, TurnState
 from ozmimic.orm import Dialog, IdempotencyKey, Turn
 
 # Built once: every turn runs these, and building a statement costs more than running it.
-_DIALOG = select(Dialog).where(Dialog.id == bindparam("dialog_id"))
-# PostgreSQL: serialise writers of one dialog. SQLite: BEGIN IMMEDIATE already did.
-_DIALOG_FOR_UPDATE = _DIALOG.with_for_update()
 _TURN = select(Turn).where(Turn.dialog_id == bindparam("dialog_id"), Turn.turn == bindparam("turn"))
 _IDEMPOTENCY_KEY = select(IdempotencyKey).where(
     IdempotencyKey.scope == bindparam("scope"), IdempotencyKey.key == bindparam("key")
@@ -183,6 +180,44 @@ _MARK_STALE = (
 )
 
 
+# What an answer about a dialog shows (attribute names), with what `DialogState` reads:
+# read as plain values, so a dialog has one shape outside this module.
+ANSWER_COLUMNS = (
+    "id",
+    "robot",
+    "mode",
+    "beta",
+    "exhibit",
+    "meta",
+    "status",
+    "current_turn",
+    "seed",
+    "marginals",
+    "model_version_id",
+    "created_by",
+    "created_at",
+    "ended_at",
+    "end_reason",
+    "last_activity_at",
+)
+_ANSWER = select(*(getattr(Dialog, name) for name in ANSWER_COLUMNS))
+_ANSWER_OF = _ANSWER.where(Dialog.id == bindparam("dialog_id"))
+_AWARE_ANSWER = ("created_at", "ended_at", "last_activity_at")
+
+
+def _answer_values(row: Any) -> dict[str, Any]:
+    values = dict(zip(ANSWER_COLUMNS, row, strict=True))
+    for name in _AWARE_ANSWER:  # SQLite gives naive UTC back
+        if values[name] is not None:
+            values[name] = aware(values[name])
+    return values
+
+
+def state_of(values: dict[str, Any]) -> DialogState:
+    """The turn loop's view of a dialog read as answer values."""
+    return DialogState(*(values[name] for name in _LOOP_DIALOG_COLUMNS))
+
+
 @dataclass(frozen=True, slots=True)
 class StaleDialog:
     id: int
@@ -225,9 +260,15 @@ class DialogRepository:
     def _core(self) -> Connection:
         return _core_connection(self.session)
 
-    def get(self, dialog_id: int, *, lock: bool = False) -> Dialog | None:
-        query = _DIALOG_FOR_UPDATE if lock else _DIALOG
-        return self.session.scalar(query, {"dialog_id": dialog_id})
+    def answer_values(self, dialog_id: int) -> dict[str, Any] | None:
+        """The stored dialog as answers show it (`ANSWER_COLUMNS`, timestamps aware)."""
+        row = self.session.execute(_ANSWER_OF, {"dialog_id": dialog_id}).first()
+        return None if row is None else _answer_values(row)
+
+    def update_dialog(self, dialog_id: int, values: dict[str, Any]) -> None:
+        """Write ``values`` (attribute names) to the dialog's row."""
+        columns = {_DIALOG_COLUMN_OF[name]: value for name, value in values.items()}
+        self._core().execute(update(_DIALOGS).where(_DIALOGS.c.id == dialog_id).values(columns))
 
     def turn_loop_state(
         self,
@@ -335,13 +376,14 @@ class DialogRepository:
         status: str | None = None,
         limit: int = 100,
         offset: int = 0,
-    ) -> list[Dialog]:
-        query = select(Dialog).order_by(Dialog.id.desc()).limit(limit).offset(offset)
+    ) -> list[dict[str, Any]]:
+        """Dialogs as answers show them, newest first."""
+        query = _ANSWER.order_by(Dialog.id.desc()).limit(limit).offset(offset)
         if robot is not None:
             query = query.where(Dialog.robot == robot)
         if status is not None:
             query = query.where(Dialog.status == status)
-        return list(self.session.scalars(query))
+        return [_answer_values(row) for row in self.session.execute(query)]
 
     # ---- lifecycle: activity, stale dialogs, the label queue ---------------------------------
     def touch_activity(self, dialog_id: int, at: datetime) -> None:

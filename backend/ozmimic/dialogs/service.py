@@ -12,9 +12,11 @@ from __future__ import annotations
 import logging
 import secrets
 from collections.abc import Iterable, Mapping
+from dataclasses import replace
 from datetime import datetime, timedelta
 from typing import Any
 
+import numpy as np
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -36,7 +38,7 @@ from ozmimic.dialogs.engine import (
 )
 from ozmimic.dialogs.idempotency import IdempotentRequest
 from ozmimic.dialogs.label_history import record_turn_change
-from ozmimic.dialogs.repository import DialogRepository, TurnLoopState
+from ozmimic.dialogs.repository import DialogRepository, TurnLoopState, state_of
 from ozmimic.dialogs.runtime import DialogsRuntime
 from ozmimic.dialogs.schemas import (
     DecisionIn,
@@ -55,7 +57,7 @@ from ozmimic.dialogs.schemas import (
     UnlabeledTurn,
 )
 from ozmimic.errors import Conflict, Forbidden, NotFound
-from ozmimic.orm import Dialog, Turn
+from ozmimic.orm import Turn
 
 log = logging.getLogger("ozmimic.deadlines")
 
@@ -91,42 +93,11 @@ def commit_due_proposals(runtime: DialogsRuntime, limit: int) -> int:
     return committed
 
 
-# The dialog columns an answer shows (table attribute names).
-_ANSWERED = (
-    "id",
-    "robot",
-    "mode",
-    "beta",
-    "exhibit",
-    "meta",
-    "status",
-    "current_turn",
-    "marginals",
-    "model_version_id",
-    "created_by",
-    "created_at",
-    "ended_at",
-    "end_reason",
-)
-
-
 def pending_out(dialog: DialogState, turn: TurnState | None) -> Pending | None:
     shown = engine.pending_of(dialog, turn)
     if shown is None:
         return None
     return Pending(turn=shown.turn, **shown.payload())
-
-
-def _state_of(dialog: Dialog) -> DialogState:
-    return DialogState(
-        dialog.id,
-        dialog.robot,
-        dialog.mode,
-        dialog.beta,
-        dialog.status,
-        dialog.current_turn,
-        dialog.seed,
-    )
 
 
 def _turn_state(turn: Turn) -> TurnState:
@@ -148,12 +119,8 @@ def _turn_state(turn: Turn) -> TurnState:
     )
 
 
-def dialog_out(dialog: Dialog | Mapping[str, Any], suggestion: dict[str, Any] | None) -> DialogOut:
-    """A stored dialog as answered: its ORM row, or the values of the row just inserted."""
-    if isinstance(dialog, Mapping):
-        columns = dialog
-    else:
-        columns = {name: getattr(dialog, name) for name in _ANSWERED}
+def dialog_out(columns: Mapping[str, Any], suggestion: dict[str, Any] | None) -> DialogOut:
+    """A stored dialog as answered, from its values (as read, or as just inserted)."""
     return DialogOut(
         id=columns["id"],
         robot=columns["robot"],
@@ -177,11 +144,11 @@ def dialog_out(dialog: Dialog | Mapping[str, Any], suggestion: dict[str, Any] | 
 UNLABELED_RECENT = timedelta(hours=24)
 
 
-def is_stale(dialog: Dialog, stale_after_seconds: float, now: datetime) -> bool:
+def is_stale(dialog: Mapping[str, Any], stale_after_seconds: float, now: datetime) -> bool:
     """Open, and its robot silent for longer than ``stale_after_seconds`` (0: never)."""
-    if dialog.status != "open" or stale_after_seconds <= 0:
+    if dialog["status"] != "open" or stale_after_seconds <= 0:
         return False
-    heard = dialog.last_activity_at or dialog.created_at
+    heard = dialog["last_activity_at"] or dialog["created_at"]
     return (now - aware(heard)).total_seconds() > stale_after_seconds
 
 
@@ -202,16 +169,17 @@ class DialogService:
         self.dialogs = DialogRepository(session)
 
     # ---- load -------------------------------------------------------------------------------
-    def _check_robot_access(self, dialog: Dialog | DialogState) -> None:
+    def _check_robot_access(self, dialog: DialogState) -> None:
         if self.principal.role == "robot" and dialog.robot != self.principal.robot:
             raise Forbidden(f"this robot token may not act on dialog {dialog.id}")
 
-    def _load(self, dialog_id: int, *, lock: bool = False) -> Dialog:
-        dialog = self.dialogs.get(dialog_id, lock=lock)
-        if dialog is None:
+    def _load_answer(self, dialog_id: int) -> dict[str, Any]:
+        """The stored dialog as answers show it (for reading: no lock, no turn)."""
+        values = self.dialogs.answer_values(dialog_id)
+        if values is None:
             raise NotFound(f"no dialog with id {dialog_id}", field="dialog_id")
-        self._check_robot_access(dialog)
-        return dialog
+        self._check_robot_access(state_of(values))
+        return values
 
     def _load_turn_loop(
         self,
@@ -411,7 +379,7 @@ class DialogService:
     def label(self, dialog_id: int, number: int, body: LabelIn) -> TurnOut:
         if body.label is not None:
             engine.check_act(self.domain, body.label, "label")
-        dialog = self._load(dialog_id, lock=True)
+        dialog = self._load_turn_loop(dialog_id, lock=True).dialog
         turn = self.dialogs.turn(dialog.id, number)
         if turn is None:
             raise NotFound(f"dialog {dialog_id} has no turn {number}", field="turn")
@@ -432,16 +400,22 @@ class DialogService:
             reason=body.reason,
             excluded=body.excluded,
         )
-        turn.label, turn.label_by, turn.label_at = body.label, self.principal.label, utcnow()
-        turn.label_reason = body.reason
+        values: dict[str, Any] = {
+            "label": body.label,
+            "label_by": self.principal.label,
+            "label_at": utcnow(),
+            "label_reason": body.reason,
+        }
         if body.excluded is not None:
-            turn.excluded = body.excluded
-        self.session.flush()
+            values["excluded"] = body.excluded
+        self.dialogs.update_turn(turn.id, values)
+        self.session.refresh(turn)
         self._emit(dialog.id, dialog.robot, (Labelled(number, body.label),))
         return turn_out(turn)
 
     def update(self, dialog_id: int, body: DialogUpdate) -> DialogOut:
-        dialog = self._load(dialog_id, lock=True)
+        loaded = self._load_turn_loop(dialog_id, lock=True, suggestion=True)
+        dialog = loaded.dialog
         engine.check_open(dialog.id, dialog.status)
         # The active version as stored (not as cached), read only when it matters.
         has_policy = body.mode != "autonomous" or (
@@ -457,23 +431,16 @@ class DialogService:
             previous_mode=dialog.mode,
             previous_beta=dialog.beta,
         )
-        previous = dialog.mode
-        dialog.mode, dialog.beta = mode, beta
-        self.session.flush()
-        self._emit(
-            dialog.id,
-            dialog.robot,
-            [engine.ModeChanged(dialog.current_turn, mode, beta, previous)],
-        )
-        current = self.dialogs.turn(dialog.id, dialog.current_turn)
-        turn = None if current is None else _turn_state(current)
+        self.dialogs.update_dialog(dialog.id, {"mode": mode, "beta": beta})
+        switched = replace(dialog, mode=mode, beta=beta)
+        changed = engine.ModeChanged(dialog.current_turn, mode, beta, dialog.mode)
+        self._emit(dialog.id, dialog.robot, [changed])
+        turn = loaded.turn
         if turn is not None and turn.act is None:
-            turn = self._act_on_waiting_turn(dialog, turn)
-        out = dialog_out(dialog, None if turn is None else turn.suggestion)
-        out.pending = pending_out(_state_of(dialog), turn)
-        return out
+            turn = self._act_on_waiting_turn(switched, turn)
+        return self._answer(switched, turn)
 
-    def _act_on_waiting_turn(self, dialog: Dialog, turn: TurnState) -> TurnState:
+    def _act_on_waiting_turn(self, dialog: DialogState, turn: TurnState) -> TurnState:
         """A mode switch acts on the undecided current turn: the policy takes it, proposes
         for it, or a proposal is withdrawn."""
         suggestion = turn.suggestion
@@ -481,11 +448,9 @@ class DialogService:
         if suggestion is None and dialog.mode in ("autonomous", "supervised"):
             features = self.dialogs.turn(dialog.id, turn.turn)
             if features is not None and features.features is not None:
-                import numpy as np
-
                 suggestion = model.suggest(np.asarray(features.features, dtype=float))
         change = engine.take_current_turn(
-            _state_of(dialog),
+            dialog,
             turn,
             suggestion,
             model.version_id,
@@ -496,34 +461,38 @@ class DialogService:
         if change is None:
             return turn
         self.dialogs.update_turn(turn.id, change.turn_values)
-        self.session.expire_all()
         self._emit(dialog.id, dialog.robot, change.effects)
         return change.turn
 
     def end(self, dialog_id: int, reason: str | None) -> DialogOut:
-        dialog = self._load(dialog_id, lock=True)
+        loaded = self._load_turn_loop(dialog_id, lock=True, suggestion=True)
+        dialog = loaded.dialog
         if dialog.status == "open":
             values, effects = engine.end_dialog(dialog.current_turn, reason, utcnow())
-            for name, value in values.items():
-                setattr(dialog, name, value)
-            self.session.flush()
+            self.dialogs.update_dialog(dialog.id, values)
+            dialog = replace(dialog, status=values["status"])
             self._emit(dialog.id, dialog.robot, effects)
-        return dialog_out(dialog, self._suggestion_of_current(dialog))
+        return self._answer(dialog, loaded.turn)
 
-    def _suggestion_of_current(self, dialog: Dialog) -> dict[str, Any] | None:
-        current = self.dialogs.turn(dialog.id, dialog.current_turn)
-        return current.suggestion if current is not None else None
+    def _answer(self, dialog: DialogState, turn: TurnState | None) -> DialogOut:
+        """The dialog as stored once this request's writes are in, with ``turn``'s
+        suggestion and proposal."""
+        values = self.dialogs.answer_values(dialog.id)
+        assert values is not None  # loaded (and locked) by this request
+        out = dialog_out(values, None if turn is None else turn.suggestion)
+        out.pending = pending_out(dialog, turn)
+        return out
 
     # ---- reading ----------------------------------------------------------------------------
     def detail(self, dialog_id: int) -> DialogDetail:
-        dialog = self._load(dialog_id)
-        turns = self.dialogs.turns(dialog.id)
-        current = next((t for t in turns if t.turn == dialog.current_turn), None)
+        values = self._load_answer(dialog_id)
+        turns = self.dialogs.turns(dialog_id)
+        current = next((t for t in turns if t.turn == values["current_turn"]), None)
         out = self._with_lifecycle(
-            dialog_out(dialog, current.suggestion if current is not None else None), dialog
+            dialog_out(values, current.suggestion if current is not None else None), values
         )
         out.pending = pending_out(
-            _state_of(dialog), None if current is None else _turn_state(current)
+            state_of(values), None if current is None else _turn_state(current)
         )
         return DialogDetail(**out.model_dump(), turns=[turn_out(t) for t in turns])
 
@@ -534,11 +503,7 @@ class DialogService:
         change = engine.hold(loaded.dialog, loaded.turn, body.turn)
         self.dialogs.update_turn(change.turn.id, change.turn_values)
         self._emit(loaded.dialog.id, loaded.dialog.robot, change.effects)
-        dialog = self._load(dialog_id)
-        self.session.refresh(dialog)
-        out = dialog_out(dialog, change.turn.suggestion)
-        out.pending = pending_out(loaded.dialog, change.turn)
-        return out
+        return self._answer(loaded.dialog, change.turn)
 
     def commit_due(self, dialog_id: int) -> bool:
         """The current turn's proposal executed if its deadline has come and nobody decided
@@ -567,15 +532,15 @@ class DialogService:
         self._emit(dialog.id, dialog.robot, change.effects)
         return True
 
-    def _with_lifecycle(self, out: DialogOut, dialog: Dialog) -> DialogOut:
-        out.last_activity_at = dialog.last_activity_at or dialog.created_at
+    def _with_lifecycle(self, out: DialogOut, dialog: Mapping[str, Any]) -> DialogOut:
+        out.last_activity_at = dialog["last_activity_at"] or dialog["created_at"]
         out.stale = is_stale(dialog, self.runtime.settings.stale_after_seconds, utcnow())
         return out
 
     def unlabeled(self, dialog_id: int | None, limit: int) -> list[UnlabeledTurn]:
         """The label queue: policy turns nobody has labelled yet, oldest first."""
         if dialog_id is not None:
-            self._load(dialog_id)
+            self._load_answer(dialog_id)
         rows = self.dialogs.unlabeled_policy_turns(dialog_id, utcnow() - UNLABELED_RECENT, limit)
         return [
             UnlabeledTurn(
@@ -599,5 +564,5 @@ class DialogService:
     ) -> list[DialogOut]:
         if self.principal.role == "robot":
             robot = self.principal.robot
-        dialogs = self.dialogs.search(robot, status, limit, offset)
-        return [self._with_lifecycle(dialog_out(d, None), d) for d in dialogs]
+        found = self.dialogs.search(robot, status, limit, offset)
+        return [self._with_lifecycle(dialog_out(values, None), values) for values in found]
