@@ -74,6 +74,23 @@ class RobotResult:
     errors: list[str]
 
 
+def warm_up() -> None:
+    """Wait (in a pool process) until every robot process has started and imported the
+    client: their start-up is the bench's CPU, not the server's, and would otherwise land
+    on the first deadlines."""
+    import ozmimic.client  # noqa: F401
+
+    READY.wait()
+
+
+def _share_barrier(barrier: Any) -> None:
+    global READY
+    READY = barrier
+
+
+READY: Any = None
+
+
 def run_robot(url: str, token: str, name: str, turns: int) -> RobotResult:
     """One robot in a process of its own (real robots share no interpreter, so no GIL)."""
     robot = SupervisedRobot(url, token, name, turns)
@@ -220,7 +237,13 @@ def main() -> None:
                 results = [r.result() for r in robots]
             else:
                 spawn = multiprocessing.get_context("spawn")
-                with ProcessPoolExecutor(args.robots, mp_context=spawn) as pool:
+                barrier = spawn.Manager().Barrier(args.robots)
+                with ProcessPoolExecutor(
+                    args.robots, mp_context=spawn, initializer=_share_barrier, initargs=(barrier,)
+                ) as pool:
+                    for ready in [pool.submit(warm_up) for _ in range(args.robots)]:
+                        ready.result()
+                    started = time.perf_counter()
                     futures = [
                         pool.submit(
                             run_robot, server.url, credentials.robot_token, name, args.turns

@@ -9,6 +9,8 @@ import json
 import logging
 import sqlite3
 import threading
+import time
+from collections import deque
 from collections.abc import Callable, Iterator
 from datetime import UTC, datetime
 from pathlib import Path
@@ -112,47 +114,96 @@ class SqliteWriterGate:
 
     SQLite admits one writer; a second ``BEGIN IMMEDIATE`` waits in SQLite's busy handler,
     which sleep-polls, so under load the lock sits idle between holders. Threads queued on
-    this lock are woken the moment the holder commits. The gate is held from ``BEGIN
+    this gate are woken the moment the holder commits. The gate is held from ``BEGIN
     IMMEDIATE`` to the end of the DBAPI commit or rollback, in whatever thread ends it.
     Other processes on the same file still meet SQLite's own lock and busy timeout.
+
+    Waiting threads are served first come, first served, and a writer that may not wait
+    (the event loop's) is refused while one is queued: with a plain lock, the loop, which
+    holds the GIL when a holder commits, took the gate again before the woken thread ran,
+    so a burst of observations kept the deadline worker out for a whole burst (a
+    supervised proposal reaching its robot 200 ms late).
     """
 
     def __init__(self, timeout_seconds: float) -> None:
         self.timeout_seconds = timeout_seconds
-        self._lock = threading.Lock()
+        self._state = threading.Condition()
         self._holder: Any = None
+        self._queue: deque[object] = deque()  # one ticket per waiting thread, in order
         self._opened_callbacks: list[Callable[[], object]] = []
-        self._callbacks_lock = threading.Lock()
+
+    @property
+    def waiting(self) -> int:
+        """Threads queued for the gate."""
+        return len(self._queue)
 
     def acquire(self, dbapi_connection: Any, *, wait: bool = True) -> None:
-        if not wait:
-            if not self._lock.acquire(blocking=False):
+        with self._state:
+            if self._holder is None and not self._queue:
+                self._holder = dbapi_connection
+                return
+            if not wait:
                 raise WriterBusy("another write transaction of this process is running", self)
-        elif not self._lock.acquire(timeout=self.timeout_seconds):
+            ticket = object()
+            self._queue.append(ticket)
+            try:
+                served = self._wait_for_turn(ticket)
+            except BaseException:
+                served = False
+                raise
+            finally:
+                if served:
+                    self._queue.popleft()
+                    self._holder = dbapi_connection
+                else:
+                    self._queue.remove(ticket)
+                    self._state.notify_all()  # the next in line may go now
+                    opened = self._holder is None and not self._queue
+                    callbacks = self._take_callbacks() if opened else []
+        if not served:
+            self._run(callbacks)
             raise OperationalError(
                 "BEGIN IMMEDIATE", None, Exception("database is locked (writer gate timeout)")
             )
-        self._holder = dbapi_connection
+
+    def _wait_for_turn(self, ticket: object) -> bool:
+        """Wait (holding ``_state``) until ``ticket`` is first and the gate free."""
+        deadline = time.monotonic() + self.timeout_seconds
+        while self._holder is not None or self._queue[0] is not ticket:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            self._state.wait(remaining)
+        return True
+
+    def _take_callbacks(self) -> list[Callable[[], object]]:
+        callbacks, self._opened_callbacks = self._opened_callbacks, []
+        return callbacks
+
+    @staticmethod
+    def _run(callbacks: list[Callable[[], object]]) -> None:
+        for callback in callbacks:
+            try:
+                callback()
+            except Exception:  # a waiter's trouble must not fail this commit
+                log.exception("a writer-gate waiter failed")
 
     def release(self, connection: Any) -> None:
         # The dialect is handed the pool's proxy, pool events the DBAPI connection itself.
         dbapi_connection = getattr(connection, "dbapi_connection", connection)
-        if self._holder is not None and self._holder is dbapi_connection:
+        with self._state:
+            if self._holder is None or self._holder is not dbapi_connection:
+                return
             self._holder = None
-            self._lock.release()
-            with self._callbacks_lock:
-                callbacks, self._opened_callbacks = self._opened_callbacks, []
-            for callback in callbacks:
-                try:
-                    callback()
-                except Exception:  # a waiter's trouble must not fail this commit
-                    log.exception("a writer-gate waiter failed")
+            self._state.notify_all()
+            callbacks = self._take_callbacks()
+        self._run(callbacks)
 
     def when_open(self, callback: Callable[[], object]) -> None:
-        """Call ``callback`` once the gate is open: now, or from the thread that opens it."""
-        with self._callbacks_lock:
-            # Checked under the callbacks' lock: a release in between runs the callback.
-            if self._lock.locked():
+        """Call ``callback`` once the gate may be open to a writer that does not wait: now,
+        or from the thread that next releases it."""
+        with self._state:
+            if self._holder is not None or self._queue:
                 self._opened_callbacks.append(callback)
                 return
         callback()

@@ -166,6 +166,32 @@ _DUE_DIALOGS = (
     .limit(bindparam("limit"))
 )
 
+# Every due proposal's dialog and turn (and the version that suggested it) in one read: a
+# cluster of deadlines (robots that started together) is committed in one transaction, and
+# a read per proposal made the last of a cluster wait for all the reads before it.
+_DUE_STATE = (
+    select(
+        *(_DIALOGS.c[name] for name in _LOOP_DIALOG_COLUMNS),
+        *(_TURNS.c[name].label(f"turn_{name}") for name in _LOOP_TURN_COLUMNS),
+        _TURNS.c.suggestion,
+        _TURNS.c.model_version_id,
+    )
+    .select_from(
+        _DIALOGS.join(
+            _TURNS,
+            and_(_TURNS.c.dialog_id == _DIALOGS.c.id, _TURNS.c.turn == _DIALOGS.c.current_turn),
+        )
+    )
+    .where(_DIALOGS.c.id.in_(bindparam("ids", expanding=True)))
+    .order_by(_TURNS.c.proposal_deadline)
+)
+_LOCK_DIALOGS = (
+    select(_DIALOGS.c.id)
+    .where(_DIALOGS.c.id.in_(bindparam("ids", expanding=True)))
+    .order_by(_DIALOGS.c.id)  # one order for every replica: no deadlock between them
+    .with_for_update()
+)
+
 # The robot was heard from: a poll's touch (an observation writes it with its advance).
 _TOUCH_ACTIVITY = (
     update(_DIALOGS)
@@ -216,6 +242,15 @@ def _answer_values(row: Any) -> dict[str, Any]:
 def state_of(values: dict[str, Any]) -> DialogState:
     """The turn loop's view of a dialog read as answer values."""
     return DialogState(*(values[name] for name in _LOOP_DIALOG_COLUMNS))
+
+
+@dataclass(frozen=True, slots=True)
+class DueProposal:
+    """A supervised dialog whose current turn's proposal is due, as the turn loop reads it."""
+
+    dialog: DialogState
+    turn: TurnState
+    model_version_id: int | None
 
 
 @dataclass(frozen=True, slots=True)
@@ -345,6 +380,22 @@ class DialogRepository:
         """Dialogs whose current proposal is due at ``now``, the earliest first."""
         rows = self._core().execute(_DUE_DIALOGS, {"now": now, "limit": limit})
         return [int(row[0]) for row in rows]
+
+    def due_proposals(self, now: datetime, limit: int = 100) -> list[DueProposal]:
+        """The dialogs whose current proposal is due at ``now`` (their rows locked on
+        PostgreSQL), earliest deadline first; ``DialogState``/``TurnState`` as loaded now."""
+        connection = self._core()
+        ids = self.due_dialogs(now, limit)
+        if not ids:
+            return []
+        if connection.dialect.name != "sqlite":
+            connection.execute(_LOCK_DIALOGS, {"ids": ids}).all()
+        due = []
+        for row in connection.execute(_DUE_STATE, {"ids": ids}):
+            state = _loop_state(row[:-1], belief=False, answer=False, suggestion=True)
+            assert state.turn is not None  # an inner join on the current turn
+            due.append(DueProposal(state.dialog, state.turn, row[-1]))
+        return due
 
     def turn(self, dialog_id: int, turn: int) -> Turn | None:
         return self.session.scalar(_TURN, {"dialog_id": dialog_id, "turn": turn})

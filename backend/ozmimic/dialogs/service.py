@@ -77,8 +77,7 @@ def commit_due_proposals(runtime: DialogsRuntime, limit: int) -> int:
         return 0
     try:
         with runtime.sessionmaker.begin() as session:
-            service = DialogService(session, runtime, SYSTEM)
-            return sum(service.commit_due(dialog_id) for dialog_id in due)
+            return DialogService(session, runtime, SYSTEM).commit_due_together(limit)
     except Exception:
         if len(due) == 1:
             raise
@@ -511,8 +510,20 @@ class DialogService:
         loaded = self.dialogs.turn_loop_state(dialog_id, lock=True, suggestion=True)
         if loaded is None or loaded.turn is None:
             return False
-        dialog, turn = loaded.dialog, loaded.turn
+        row = self.dialogs.turn(dialog_id, loaded.turn.turn)
+        version = None if row is None else row.model_version_id
+        return self._commit_proposal(loaded.dialog, loaded.turn, version, utcnow())
+
+    def commit_due_together(self, limit: int) -> int:
+        """Every proposal due now (at most ``limit``), read together and committed in this
+        transaction; how many this process committed."""
         now = utcnow()
+        due = self.dialogs.due_proposals(now, limit)
+        return sum(self._commit_proposal(d.dialog, d.turn, d.model_version_id, now) for d in due)
+
+    def _commit_proposal(
+        self, dialog: DialogState, turn: TurnState, version: int | None, now: datetime
+    ) -> bool:
         due = (
             dialog.status == "open"
             and dialog.mode == "supervised"
@@ -524,8 +535,6 @@ class DialogService:
         )
         if not due:
             return False
-        row = self.dialogs.turn(dialog.id, turn.turn)
-        version = None if row is None else row.model_version_id
         change = engine.commit_at_deadline(dialog, turn, version, self.domain, now)
         if not self.dialogs.commit_proposal(turn.id, change.turn_values, now):
             return False
