@@ -21,6 +21,7 @@ from tests.fixtures.live_server import free_port
 from tests.fixtures.seeding import ADMIN_PASSWORD, Credentials, seed_accounts
 
 from ozmimic.app import create_app
+from ozmimic.app.server import Server
 from ozmimic.demo import router as demo_router
 from ozmimic.settings import Settings
 
@@ -64,16 +65,17 @@ def demo_server(tmp_path: Path) -> Iterator[DemoServer]:
             secret_key="demo-server-secret-0123456789",
         )
         port = free_port()
-        # Demo robots still long-polling when the tests are done would hold a graceful
-        # shutdown for the whole join timeout: cut their requests short instead.
+        # The project's server answers demo robots still long-polling at once when it
+        # stops; the graceful timeout is a backstop for anything else left running.
+        app = app_with_demo(settings)
         config = uvicorn.Config(
-            app_with_demo(settings),
+            app,
             host="127.0.0.1",
             port=port,
             log_level="warning",
             timeout_graceful_shutdown=1,
         )
-        server = uvicorn.Server(config)
+        server = Server(config, app)
         thread = threading.Thread(target=server.run, daemon=True)
         thread.start()
         url = f"http://127.0.0.1:{port}"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -144,6 +145,44 @@ def test_retry_after_a_kill_gets_the_original_answer_and_the_dialog_continues(
         detail = http.get(f"/api/v1/dialogs/{dialog_id}", headers=headers).json()
         assert [t["turn"] for t in detail["turns"]] == [1, 2]
         assert detail["turn"] == 2
+
+
+@pytest.mark.slow
+def test_a_stop_answers_parked_long_polls_at_once_and_loses_nothing(
+    live_server: LiveServer,
+) -> None:
+    """SIGTERM with a robot parked in a 30 s long-poll: the poll is answered 503 with
+    Retry-After at once and the process stops (uvicorn alone waited out the poll); after
+    the restart the dialog is where it was and the robot gets the wizard's act."""
+    creds = live_server.credentials
+    robot = RobotClient(live_server.url, creds.robot_token)
+    dialog = robot.open_dialog(creds.robot_name)
+    answers: list[httpx.Response] = []
+
+    def park() -> None:
+        url = f"{live_server.url}/api/v1/dialogs/{dialog.id}/next-action"
+        headers = _headers(creds.robot_token)
+        answers.append(httpx.get(url, params={"wait": 30}, headers=headers, timeout=60))
+
+    poller = threading.Thread(target=park)
+    poller.start()
+    time.sleep(0.5)  # parked
+    process = live_server.process
+    assert process is not None
+    process.send_signal(signal.SIGTERM)
+    process.wait(15)  # raises if the stop waited for the poll's 30 s
+    poller.join(5)
+    assert len(answers) == 1
+    answer = answers[0]
+    assert answer.status_code == 503 and answer.headers["retry-after"] == "1"
+    assert answer.json()["error"] == "unavailable"
+    assert "shutting down" in answer.json()["message"]
+    live_server.stop()
+    live_server.start()
+    assert robot.next_action(dialog.id) is None  # still undecided: nothing was lost or made up
+    WizardClient(live_server.url, creds.wizard_token).decide(dialog.id, 1, "present")
+    action = robot.next_action(dialog.id, wait=5)
+    assert action is not None and (action.turn, action.action) == (1, "present")
 
 
 def test_a_version_activated_by_another_process_is_used_on_the_next_turn(

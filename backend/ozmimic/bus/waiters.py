@@ -8,6 +8,13 @@ from collections import defaultdict
 from typing import Any
 
 
+class ShuttingDown:
+    """What a waiter is woken with when the server stops: answer now, do not wait on."""
+
+
+SHUTTING_DOWN = ShuttingDown()
+
+
 class DialogWaiters:
     """Futures per dialog, resolved (thread-safely) when something about the dialog changes."""
 
@@ -15,6 +22,7 @@ class DialogWaiters:
         self._waiters: dict[int, set[asyncio.Future[Any]]] = defaultdict(set)
         self._lock = threading.Lock()
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._closed = False
 
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
         self._loop = loop
@@ -23,8 +31,21 @@ class DialogWaiters:
         """Register before checking the database so a change in between is not missed."""
         future: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
         with self._lock:
-            self._waiters[dialog_id].add(future)
+            if self._closed:
+                future.set_result(SHUTTING_DOWN)
+            else:
+                self._waiters[dialog_id].add(future)
         return future
+
+    def close(self) -> None:
+        """The server is stopping: wake every waiter (and every later one) with
+        `SHUTTING_DOWN`, so parked long-polls answer at once instead of holding the
+        shutdown for their whole wait. Call on the event loop."""
+        with self._lock:
+            self._closed = True
+            futures = [f for waiting in self._waiters.values() for f in waiting]
+            self._waiters.clear()
+        _resolve_all(futures, SHUTTING_DOWN)
 
     def unregister(self, dialog_id: int, future: asyncio.Future[Any]) -> None:
         with self._lock:

@@ -29,6 +29,7 @@ def serve(
 
     from ozmimic.app import create_app
     from ozmimic.app.seed import ensure_admin
+    from ozmimic.app.server import Server
     from ozmimic.ops.logging import configure_logging
 
     settings = load_settings()
@@ -52,15 +53,15 @@ def serve(
         )
     else:
         console.print(f"Serving on http://{shown}:{port}")
+    app = create_app(settings)
     # Our middleware writes the access log (JSON, with the request id); uvicorn's is off.
-    uvicorn.run(
-        create_app(settings),
-        host=host,
-        port=port,
-        log_level="warning",
-        access_log=False,
-        log_config=None,
+    config = uvicorn.Config(
+        app, host=host, port=port, log_level="warning", access_log=False, log_config=None
     )
+    server = Server(config, app)
+    server.run()
+    if not server.started:  # the port taken, the lifespan failed: uvicorn said why
+        raise typer.Exit(3)
 
 
 def openapi() -> None:

@@ -165,6 +165,10 @@ class DemoRobot:
                 continue
             if response.status_code in (404, 409, 410):
                 break  # ended elsewhere (the wizard, an admin)
+            if response.status_code == 503:  # overloaded or restarting: as asked, poll again
+                if self.stop_event.wait(float(response.headers.get("retry-after", 1))):
+                    break
+                continue
             response.raise_for_status()
             action = response.json()
             turn, act = int(action["turn"]), str(action["action"])

@@ -10,6 +10,7 @@ from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response, 
 
 from ozmimic.auth.deps import RequireRole
 from ozmimic.auth.principal import Principal
+from ozmimic.bus.waiters import SHUTTING_DOWN
 from ozmimic.db.session import (
     ReadSessionDep,
     SessionDep,
@@ -37,6 +38,7 @@ from ozmimic.dialogs.schemas import (
     UnlabeledTurn,
 )
 from ozmimic.dialogs.service import DialogService
+from ozmimic.errors import Unavailable
 
 router = APIRouter(prefix="/api/v1/dialogs", tags=["dialogs"], route_class=UnitOfWorkRoute)
 
@@ -163,6 +165,11 @@ async def get_next_action(
                 # Access was checked by the poll above; the act comes with the wake-up.
                 if isinstance(woken, NextAction):
                     return woken
+                if woken is SHUTTING_DOWN:
+                    raise Unavailable(
+                        "the server is shutting down; poll again (nothing was decided)",
+                        retry_after=1,
+                    )
         finally:
             runtime.waiters.unregister(dialog_id, future)
 

@@ -77,8 +77,9 @@ DESCRIPTIONS = {
     422: "A value is invalid; `message` and `errors` name the field",
     429: "Too many failed logins; wait Retry-After seconds",
     503: (
-        "Overloaded (more requests in progress than this process admits) or the database is "
-        "unreachable or busy: nothing was done; retry after Retry-After seconds"
+        "Overloaded (more requests in progress than this process admits), the database "
+        "unreachable or busy, or the server shutting down: nothing was done; retry after "
+        "Retry-After seconds"
     ),
     507: "The database cannot write (disk full or read-only); nothing was stored",
 }

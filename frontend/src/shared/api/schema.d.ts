@@ -3403,7 +3403,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -3485,7 +3485,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -3559,7 +3559,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -3617,7 +3617,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -3666,7 +3666,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -3755,7 +3755,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -3834,7 +3834,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -3922,7 +3922,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -3994,7 +3994,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -4086,7 +4086,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -4165,7 +4165,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -4234,7 +4234,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -4334,7 +4334,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -4446,7 +4446,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -4555,7 +4555,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -4664,7 +4664,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -4761,7 +4761,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -4864,7 +4864,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -4974,7 +4974,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5032,7 +5032,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5095,7 +5095,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5144,7 +5144,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5193,7 +5193,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5282,7 +5282,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5378,7 +5378,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5456,7 +5456,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5526,7 +5526,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5602,7 +5602,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5671,7 +5671,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5754,7 +5754,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5854,7 +5854,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -5934,7 +5934,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -6034,7 +6034,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -6143,7 +6143,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -6240,7 +6240,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -6350,7 +6350,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -6460,7 +6460,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -6542,7 +6542,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -6611,7 +6611,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -6681,7 +6681,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -6754,7 +6754,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -6843,7 +6843,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -6941,7 +6941,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7021,7 +7021,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7105,7 +7105,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7166,7 +7166,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7227,7 +7227,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7309,7 +7309,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7358,7 +7358,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7407,7 +7407,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7456,7 +7456,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7554,7 +7554,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7650,7 +7650,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7708,7 +7708,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7797,7 +7797,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -7891,7 +7891,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
@@ -8000,7 +8000,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorBody"];
                 };
             };
-            /** @description Overloaded (more requests in progress than this process admits) or the database is unreachable or busy: nothing was done; retry after Retry-After seconds */
+            /** @description Overloaded (more requests in progress than this process admits), the database unreachable or busy, or the server shutting down: nothing was done; retry after Retry-After seconds */
             503: {
                 headers: {
                     /** @description Seconds to wait before retrying */
