@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
-from datetime import datetime
 from pathlib import Path
 
 import pytest
@@ -12,6 +11,7 @@ from tests.e2e.conftest import ROOT, log_in, open_console, robot_of, wizard_of
 from tests.e2e.demo_server import DemoServer, demo_server
 from tests.e2e.helpers import LongPoll, Rest
 from tests.fixtures.live_server import LiveServer
+from tests.fixtures.supervised import deadline_of
 
 pytestmark = pytest.mark.e2e
 
@@ -40,12 +40,6 @@ def test_a_newcomer_starts_a_demo_visitor_and_runs_the_loop(page: Page, demo: De
     page.screenshot(path=str(ROOT / "test-artifacts" / "demo-visitor.png"), full_page=True)
 
 
-def _deadline_of(pending: dict[str, object]) -> float:
-    deadline = pending["deadline"]
-    assert isinstance(deadline, str)
-    return datetime.fromisoformat(deadline).timestamp()
-
-
 def _switch_to_supervised(wizard: Rest, dialog_id: int) -> None:
     switched = wizard.ok("PATCH", f"/api/v1/dialogs/{dialog_id}", json={"mode": "supervised"})
     assert switched["mode"] == "supervised" and switched["pending"] is not None
@@ -70,7 +64,7 @@ def test_supervised_mode_shows_the_servers_clock_and_the_robot_gets_the_proposal
     assert pending["action"] == suggested and pending["waiting_for"] == "deadline"
     action = poll.join()
     assert action is not None and (action["action"], action["source"]) == (suggested, "policy")
-    assert poll.received_at is not None and poll.received_at >= _deadline_of(pending) - 0.05
+    assert poll.received_at is not None and poll.received_at >= deadline_of(pending) - 0.05
     turn = wizard.ok("GET", f"/api/v1/dialogs/{dialog['id']}")["turns"][0]
     assert (turn["provenance"], turn["mode"], turn["label"]) == ("deadline", "supervised", None)
     expect(page.get_by_test_id("proposal")).to_have_count(0)
@@ -93,7 +87,7 @@ def test_with_the_console_closed_the_robot_still_gets_its_act_at_the_deadline(
     poll = LongPoll(robot, dialog["id"])
     action = poll.join()
     assert action is not None and (action["action"], action["source"]) == (suggested, "policy")
-    assert poll.received_at is not None and poll.received_at >= _deadline_of(pending) - 0.05
+    assert poll.received_at is not None and poll.received_at >= deadline_of(pending) - 0.05
 
 
 def test_escape_holds_the_servers_clock(page: Page, trained: LiveServer) -> None:

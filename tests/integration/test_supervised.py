@@ -23,6 +23,7 @@ from pydantic import TypeAdapter
 from tests.fixtures.app import Api, make_settings
 from tests.fixtures.database import BACKENDS, fresh_database
 from tests.fixtures.seeding import seed_accounts
+from tests.fixtures.supervised import deadline_of
 from tests.integration.retrain_helpers import record_dialogs, simulated_dialogs
 
 from ozmimic.app import create_app
@@ -81,10 +82,6 @@ def _detail(api: Api, dialog_id: int) -> dict[str, Any]:
     return body
 
 
-def _deadline(pending: dict[str, Any]) -> float:
-    return datetime.fromisoformat(pending["deadline"]).timestamp()
-
-
 def test_a_proposal_is_shown_with_its_deadline_and_announced(trained: Trained) -> None:
     api = trained.api
     before = time.time()
@@ -94,9 +91,9 @@ def test_a_proposal_is_shown_with_its_deadline_and_announced(trained: Trained) -
     assert pending["confidence"] == pytest.approx(dialog["suggestion"]["confidence"])
     assert pending["waiting_for"] == "deadline" and pending["held"] is False
     assert pending["deadline"].endswith(("+00:00", "Z"))  # RFC 3339, with its zone
-    assert before + COUNTDOWN - 0.5 < _deadline(pending) < time.time() + COUNTDOWN + 0.5
+    assert before + COUNTDOWN - 0.5 < deadline_of(pending) < time.time() + COUNTDOWN + 0.5
     shown = _detail(api, dialog["id"])["pending"]
-    assert shown is not None and _deadline(shown) == pytest.approx(_deadline(pending))
+    assert shown is not None and deadline_of(shown) == pytest.approx(deadline_of(pending))
     bus = api.client.app.state.runtime.bus  # type: ignore[attr-defined]
     proposals = [e for e in list(bus._buffer) if e.type == "proposal"]
     assert any(e.dialog_id == dialog["id"] and e.turn == 1 for e in proposals)
@@ -109,7 +106,7 @@ def test_a_proposal_is_shown_with_its_deadline_and_announced(trained: Trained) -
 def test_at_the_deadline_the_proposal_reaches_the_robots_long_poll(trained: Trained) -> None:
     api = trained.api
     dialog = _open(api)
-    deadline = _deadline(dialog["pending"])
+    deadline = deadline_of(dialog["pending"])
     polled = api.robot.get(f"{DIALOGS}/{dialog['id']}/next-action", params={"wait": 10})
     arrived = time.time()
     assert polled.status_code == 200, polled.text
@@ -137,7 +134,7 @@ def test_proposals_due_together_each_commit_once_at_their_deadlines(trained: Tra
         turn = _detail(api, dialog["id"])["turns"][0]
         assert turn["provenance"] == "deadline"
         decided_at = datetime.fromisoformat(turn["decided_at"]).timestamp()
-        assert decided_at >= _deadline(dialog["pending"])  # never early
+        assert decided_at >= deadline_of(dialog["pending"])  # never early
         api.robot.post(f"{DIALOGS}/{dialog['id']}/end", json={})
 
 
@@ -292,7 +289,7 @@ def test_switching_to_supervised_proposes_for_the_waiting_turn(trained: Trained)
     assert pending["waiting_for"] == "deadline" and pending["turn"] == 1
     polled = api.robot.get(f"{url}/next-action", params={"wait": 10})
     assert polled.status_code == 200 and polled.json()["source"] == "policy"
-    assert time.time() >= _deadline(pending) - 0.01
+    assert time.time() >= deadline_of(pending) - 0.01
     # Back to wizard: the next turn waits for the wizard; each turn keeps its mode.
     observed = api.robot.post(
         f"{url}/observations",

@@ -14,6 +14,7 @@ from typing import Any
 import httpx
 import pytest
 from tests.fixtures.live_server import LiveServer
+from tests.fixtures.supervised import deadline_of
 from tests.integration.retrain_helpers import record_dialogs, simulated_dialogs
 
 DIALOGS = "/api/v1/dialogs"
@@ -36,10 +37,6 @@ def _robot(server: LiveServer) -> httpx.Client:
     return httpx.Client(base_url=server.url, headers=headers, timeout=60)
 
 
-def _deadline(pending: dict[str, Any]) -> float:
-    return datetime.fromisoformat(pending["deadline"]).timestamp()
-
-
 def test_a_server_killed_during_the_countdown_commits_at_the_deadline_once(
     live_server_factory: Any, backend: str
 ) -> None:
@@ -55,7 +52,7 @@ def test_a_server_killed_during_the_countdown_commits_at_the_deadline_once(
         dialog = created.json()
     pending = dialog["pending"]
     assert pending["waiting_for"] == "deadline", pending
-    deadline = _deadline(pending)
+    deadline = deadline_of(pending)
     server.kill()
     server.start()
     serving = time.time()
@@ -140,6 +137,6 @@ def test_two_servers_on_one_postgres_commit_each_proposal_exactly_once(
                 turn = robot.get(f"{DIALOGS}/{dialog['id']}").json()["turns"][0]
                 assert turn["provenance"] == "deadline"
                 decided = datetime.fromisoformat(turn["decided_at"]).timestamp()
-                assert _deadline(dialog["pending"]) <= decided
+                assert deadline_of(dialog["pending"]) <= decided
     finally:
         second.stop()
