@@ -60,6 +60,9 @@ def test_random_dialogs_equal_variable_elimination(museum, model, tracker) -> No
 
 
 @pytest.mark.slow
+# pgmpy's belief propagation divides messages by the prior's structural zeros (0/0 where a
+# state is impossible); what it returns is still compared entry by entry below.
+@pytest.mark.filterwarnings("ignore:invalid value encountered in divide:RuntimeWarning")
 def test_some_turns_equal_the_junction_tree(museum, model, tracker) -> None:
     oracle = PgmpySliceOracle(model, "bp")
     rng = np.random.default_rng(5)
