@@ -2,7 +2,8 @@
 
 Against a real server (SQLite) with a learned policy (recorded demonstrations, one retrain
 through the API): 16 robots run supervised dialogs and nobody decides or holds. Each
-robot reads the proposal's deadline (`pending.deadline` of GET /dialogs/{id}), parks in
+robot reads the proposal's deadline (`pending.deadline` of the answer to its observation,
+or to opening the dialog), parks in
 `next-action?wait=…`, and notes when the act arrives; the offset is arrival − deadline
 (one machine, one wall clock). An SSE listener counts the `decision` events per turn: each
 proposal is committed once. The baseline in the same run is the wizard path: a wizard's
@@ -150,7 +151,7 @@ class SupervisedRobot:
                 pending, turn = dialog.pending, 1
                 continue
             turn = observed.next_turn or turn + 1
-            pending = client.dialog(dialog.id).pending
+            pending = observed.pending
         client.end(dialog.id, "bench")
 
 

@@ -99,6 +99,7 @@ def test_observation_retry_with_same_key_returns_original_and_stores_once(api: A
     assert first.status_code == second.status_code == 200
     assert first.json() == second.json()
     assert first.json()["next_turn"] == 2
+    assert first.json()["pending"] is None  # a wizard dialog has no proposal
     turns = _turn_rows(api.database_url, dialog["id"])
     assert [t.turn for t in turns] == [1, 2]
     engine = make_engine(api.database_url)

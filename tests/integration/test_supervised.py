@@ -118,6 +118,16 @@ def test_at_the_deadline_the_proposal_reaches_the_robots_long_poll(trained: Trai
     assert turn["label"] is None  # a countdown is not the wizard's label
     assert turn["decided_by"].startswith("policy")
     assert _detail(api, dialog["id"])["pending"] is None
+    # The observation's answer tells the robot the next proposal and its deadline.
+    observed = api.robot.post(
+        f"{DIALOGS}/{dialog['id']}/observations",
+        json={"turn": 1, "user_act": "affirm"},
+        headers={"Idempotency-Key": f"deadline-{dialog['id']}-1"},
+    )
+    assert observed.status_code == 200, observed.text
+    answer = observed.json()
+    assert answer["pending"] is not None and answer["pending"]["turn"] == 2
+    assert answer["pending"] == _detail(api, dialog["id"])["pending"]
     api.robot.post(f"{DIALOGS}/{dialog['id']}/end", json={})
 
 

@@ -180,6 +180,11 @@ class ObservationResult(BaseModel):
     suggestion: Suggestion | None = Field(description="For the next turn (null once done)")
     done: bool
     next_turn: int | None
+    pending: Pending | None = Field(
+        default=None,
+        description="supervised: the next turn's proposal and its deadline, as "
+        "GET /api/v1/dialogs/{id} shows it (null in other modes and once done)",
+    )
 
 
 class DecisionIn(BaseModel):

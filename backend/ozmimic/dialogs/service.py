@@ -336,6 +336,7 @@ class DialogService:
             suggestion=None if step.next is None else step.next.turn.suggestion,
             done=step.done,
             next_turn=None if step.next is None else step.next.turn.turn,
+            pending=None if step.next is None else pending_out(dialog, step.next.turn),
         )
         request.remember(self.session, 200, result.model_dump(mode="json"))
         self._emit(dialog.id, dialog.robot, step.effects)

@@ -2440,6 +2440,8 @@ export interface components {
             done: boolean;
             /** Next Turn */
             next_turn: number | null;
+            /** @description supervised: the next turn's proposal and its deadline, as GET /api/v1/dialogs/{id} shows it (null in other modes and once done) */
+            pending?: components["schemas"]["Pending"] | null;
             /** @description For the next turn (null once done) */
             suggestion: components["schemas"]["Suggestion"] | null;
             /** Turn */
