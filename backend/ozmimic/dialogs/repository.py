@@ -19,7 +19,7 @@ from sqlalchemy import (
     select,
     update,
 )
-from sqlalchemy.orm import Session, aliased
+from sqlalchemy.orm import Session, aliased, defer
 
 from ozmimic.db.base import aware, utcnow
 from ozmimic.dialogs.engine import DialogState, TurnState
@@ -164,6 +164,10 @@ _DUE_DIALOGS = (
     .where(_RUNNING_CLOCK, _TURNS.c.proposal_deadline <= bindparam("now"))
     .order_by(_TURNS.c.proposal_deadline)
     .limit(bindparam("limit"))
+)
+
+_ANSWERED_TURNS = select(Turn).options(
+    defer(Turn.features, raiseload=True), defer(Turn.belief_state, raiseload=True)
 )
 
 # Every due proposal's dialog and turn (and the version that suggested it) in one read: a
@@ -401,7 +405,10 @@ class DialogRepository:
         return self.session.scalar(_TURN, {"dialog_id": dialog_id, "turn": turn})
 
     def turns(self, dialog_id: int) -> list[Turn]:
-        query = select(Turn).where(Turn.dialog_id == dialog_id).order_by(Turn.turn)
+        """The dialog's turns as answers show them. The feature vector and the full belief
+        state are not read (no answer shows them; decoding their JSON was a third of a
+        dialog's detail)."""
+        query = _ANSWERED_TURNS.where(Turn.dialog_id == dialog_id).order_by(Turn.turn)
         return list(self.session.scalars(query))
 
     def turns_of(self, dialog_ids: list[int]) -> list[Turn]:
