@@ -1,10 +1,13 @@
 """`ozmimic robot-sim` against a real server: in autonomous and dagger mode it reports how
 often the policy's acts were the scripted wizard's, and that figure is what the server
-stored (robot-sim's wizard labels every turn it did not decide)."""
+stored (robot-sim's wizard labels every turn it did not decide); in supervised mode the
+proposals it lets run out are committed at their deadline and stay unlabelled."""
 
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
+from typing import Any
 
 import httpx
 import pytest
@@ -21,17 +24,20 @@ AGREEMENT = re.compile(
 )
 
 
-def _stored_agreement(server: LiveServer, dialog_ids: list[int]) -> tuple[int, int]:
-    """(policy turns whose act equals the wizard's label, policy turns), from the server."""
-    agreed = turns = 0
+def _stored_turns(server: LiveServer, dialog_ids: list[int]) -> list[dict[str, Any]]:
     headers = {"Authorization": f"Bearer {server.admin_token}"}
     with httpx.Client(base_url=server.url, headers=headers, timeout=30) as http:
-        for dialog_id in dialog_ids:
-            for turn in http.get(f"/api/v1/dialogs/{dialog_id}").json()["turns"]:
-                if turn["source"] == "policy":
-                    turns += 1
-                    agreed += turn["act"] == turn["label"]
-    return agreed, turns
+        return [
+            turn
+            for dialog_id in dialog_ids
+            for turn in http.get(f"/api/v1/dialogs/{dialog_id}").json()["turns"]
+        ]
+
+
+def _stored_agreement(server: LiveServer, dialog_ids: list[int]) -> tuple[int, int]:
+    """(policy turns whose act equals the wizard's label, policy turns), from the server."""
+    policy = [t for t in _stored_turns(server, dialog_ids) if t["source"] == "policy"]
+    return sum(t["act"] == t["label"] for t in policy), len(policy)
 
 
 def _config(server: LiveServer, mode: str, **kwargs: object) -> SimulationConfig:
@@ -56,7 +62,11 @@ def test_agreement_line_of_a_report() -> None:
 
 
 @pytest.mark.slow
-def test_robot_sim_reports_the_policys_agreement_with_its_wizard(live_server: LiveServer) -> None:
+def test_robot_sim_reports_the_policys_agreement_with_its_wizard(
+    live_server_factory: Callable[..., LiveServer],
+) -> None:
+    # A short countdown: the supervised run at the end lets every proposal run out.
+    live_server = live_server_factory(OZMIMIC_SUPERVISED_COUNTDOWN_SECONDS="0.3")
     demonstrations = run_simulation(_config(live_server, "wizard", dialogs_per_robot=4))
     assert not demonstrations.errors
     assert demonstrations.policy_turns == 0 and demonstrations.agreement is None
@@ -100,3 +110,15 @@ def test_robot_sim_reports_the_policys_agreement_with_its_wizard(live_server: Li
     assert float(printed["value"]) == pytest.approx(
         int(printed["agreed"]) / int(printed["turns"]), abs=5e-4
     )
+
+    # Supervised, the wizard silent on every running countdown: those proposals are
+    # committed at their deadline (provenance deadline) and stay unlabelled.
+    supervised = run_simulation(_config(live_server, "supervised", silence=1.0, seed=3))
+    assert not supervised.errors
+    assert supervised.deadline_turns > 0
+    assert supervised.policy_turns >= supervised.deadline_turns
+    stored = _stored_turns(live_server, supervised.dialog_ids)
+    by_deadline = [t for t in stored if t["provenance"] == "deadline"]
+    assert len(by_deadline) == supervised.deadline_turns
+    assert all(t["label"] is None and t["mode"] == "supervised" for t in by_deadline)
+    assert "committed at their deadline, unlabelled" in supervised.agreement_line("polite")

@@ -4,6 +4,11 @@ Every robot is a thread speaking only the public HTTP API (``ozmimic.client``): 
 dialog, the scripted teacher decides (or labels) each turn from the belief the server
 returned, the robot long-polls for the act, lets its visitor react, and reports the
 observation. The whole loop runs without hardware.
+
+In supervised mode the scripted wizard stays silent on a share of the turns (``silence``):
+the server's proposal then runs out its countdown and the robot gets it at the deadline,
+unlabelled, as with a supervisor who agrees by saying nothing; on the other turns the
+wizard decides (an override, or an accept of the proposal) before the deadline.
 """
 
 from __future__ import annotations
@@ -14,11 +19,15 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from datetime import datetime
 from typing import Any
 
 from ozmimic.client import RobotClient, WizardClient
+from ozmimic.dialogs.schemas import NextAction
 
 MAX_TURNS = 40
+# How long past a proposal's deadline (or a decision) the robot waits for its act.
+ACT_TIMEOUT_SECONDS = 10.0
 
 
 @dataclass(frozen=True)
@@ -32,6 +41,7 @@ class SimulationConfig:
     teacher: str = "polite"
     user_kind: str = "mixture"
     seed: int = 0
+    silence: float = 0.5  # supervised: share of proposals the wizard lets run out
     robot_prefix: str = "sim-robot"
 
 
@@ -47,6 +57,8 @@ class SimulationReport:
     # deciding from the same belief, wanted too.
     policy_turns: int = 0
     policy_agreed: int = 0
+    # supervised: proposals the wizard let run out (committed at their deadline).
+    deadline_turns: int = 0
 
     @property
     def agreement(self) -> float | None:
@@ -54,13 +66,16 @@ class SimulationReport:
         return self.policy_agreed / self.policy_turns if self.policy_turns else None
 
     def agreement_line(self, teacher: str) -> str:
-        """What `ozmimic robot-sim` prints in autonomous and dagger mode."""
+        """What `ozmimic robot-sim` prints in autonomous, dagger and supervised mode."""
         if self.agreement is None:
             return f"agreement with the scripted {teacher} wizard: no act was the policy's"
-        return (
+        line = (
             f"agreement of the policy's acts with the scripted {teacher} wizard: "
             f"{self.agreement:.3f} ({self.policy_agreed} of {self.policy_turns} policy turns)"
         )
+        if self.deadline_turns:
+            line += f"; {self.deadline_turns} committed at their deadline, unlabelled"
+        return line
 
     @property
     def p50_ms(self) -> float:
@@ -133,17 +148,22 @@ def _run_robot(
             visitor = visitors(index * 10_000 + number + rng.randrange(1000))
             dialog = robot.open_dialog(name, config.mode, beta=config.beta)
             belief: Mapping[str, Mapping[str, float]] = dialog.belief
+            pending = dialog.pending
             previous: str | None = None
-            turns = policy_turns = policy_agreed = 0
+            turns = policy_turns = policy_agreed = deadline_turns = 0
             for turn in range(1, MAX_TURNS + 1):
                 wanted = teacher.decide(_Marginals(belief), previous)
-                wizard.decide(dialog.id, turn, wanted)
-                action = robot.next_action(dialog.id, wait=10.0)
+                counting_down = pending is not None and pending.deadline is not None
+                silent = counting_down and rng.random() < config.silence
+                if not silent:
+                    wizard.decide(dialog.id, turn, wanted)
+                action = _await_act(robot, dialog.id, pending.deadline if silent else None)
                 if action is None:
-                    raise RuntimeError(f"dialog {dialog.id} turn {turn}: no act after 10 s")
+                    raise RuntimeError(f"dialog {dialog.id} turn {turn}: no act in time")
                 if action.source == "policy":
                     policy_turns += 1
                     policy_agreed += action.action == wanted
+                    deadline_turns += silent
                 observed = visitor(action.action)
                 started = time.perf_counter()
                 result = robot.observe(dialog.id, turn, **observed)
@@ -151,7 +171,7 @@ def _run_robot(
                 turns += 1
                 with lock:
                     report.observation_ms.append(elapsed)
-                belief, previous = result.belief, action.action
+                belief, previous, pending = result.belief, action.action, result.pending
                 if result.done:
                     break
             else:
@@ -161,7 +181,20 @@ def _run_robot(
                 report.turns += turns
                 report.policy_turns += policy_turns
                 report.policy_agreed += policy_agreed
+                report.deadline_turns += deadline_turns
                 report.dialog_ids.append(dialog.id)
+
+
+def _await_act(robot: RobotClient, dialog_id: int, deadline: datetime | None) -> NextAction | None:
+    """The turn's act: decided now, or (``deadline``) when the proposal runs out."""
+    give_up = time.time() + ACT_TIMEOUT_SECONDS
+    if deadline is not None:
+        give_up += max(0.0, deadline.timestamp() - time.time())
+    while (remaining := give_up - time.time()) > 0:
+        action = robot.next_action(dialog_id, wait=min(remaining, 30.0))
+        if action is not None:
+            return action
+    return None
 
 
 def run_simulation(config: SimulationConfig) -> SimulationReport:
