@@ -146,11 +146,9 @@ class SqliteWriterGate:
                 raise WriterBusy("another write transaction of this process is running", self)
             ticket = object()
             self._queue.append(ticket)
+            served = False
             try:
                 served = self._wait_for_turn(ticket)
-            except BaseException:
-                served = False
-                raise
             finally:
                 if served:
                     self._queue.popleft()

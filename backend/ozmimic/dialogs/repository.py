@@ -61,10 +61,9 @@ _LOOP_TURN_COLUMNS = [f.name for f in fields(TurnState) if f.name != "suggestion
 _ANSWER_COLUMNS = [f.name for f in fields(StoredAnswer)]
 
 
-@functools.cache
-def _loop_state_statement(belief: bool, answer: bool, suggestion: bool = False) -> Any:
-    """The dialog, its current turn and (optionally) the stored answer for the request's
-    idempotency key, in one Core query: the turn loop needs all three every time."""
+def _loop_select(belief: bool, answer: bool, suggestion: bool) -> Any:
+    """The columns `_loop_state` reads: dialogs joined to their current turn (and the
+    stored answer for an idempotency key), for any ``WHERE``."""
     columns: list[Any] = [_DIALOGS.c[name] for name in _LOOP_DIALOG_COLUMNS]
     columns += [_TURNS.c[name].label(f"turn_{name}") for name in _LOOP_TURN_COLUMNS]
     joined = _DIALOGS.outerjoin(
@@ -79,7 +78,14 @@ def _loop_state_statement(belief: bool, answer: bool, suggestion: bool = False) 
         columns.append(_DIALOGS.c.belief)
     if suggestion:
         columns.append(_TURNS.c.suggestion)
-    return select(*columns).select_from(joined).where(_DIALOGS.c.id == bindparam("dialog_id"))
+    return select(*columns).select_from(joined)
+
+
+@functools.cache
+def _loop_state_statement(belief: bool, answer: bool, suggestion: bool = False) -> Any:
+    """The dialog, its current turn and (optionally) the stored answer for the request's
+    idempotency key, in one Core query: the turn loop needs all three every time."""
+    return _loop_select(belief, answer, suggestion).where(_DIALOGS.c.id == bindparam("dialog_id"))
 
 
 # PostgreSQL: serialise writers of one dialog (SQLite: BEGIN IMMEDIATE already did). A
@@ -174,18 +180,8 @@ _ANSWERED_TURNS = select(Turn).options(
 # cluster of deadlines (robots that started together) is committed in one transaction, and
 # a read per proposal made the last of a cluster wait for all the reads before it.
 _DUE_STATE = (
-    select(
-        *(_DIALOGS.c[name] for name in _LOOP_DIALOG_COLUMNS),
-        *(_TURNS.c[name].label(f"turn_{name}") for name in _LOOP_TURN_COLUMNS),
-        _TURNS.c.suggestion,
-        _TURNS.c.model_version_id,
-    )
-    .select_from(
-        _DIALOGS.join(
-            _TURNS,
-            and_(_TURNS.c.dialog_id == _DIALOGS.c.id, _TURNS.c.turn == _DIALOGS.c.current_turn),
-        )
-    )
+    _loop_select(belief=False, answer=False, suggestion=True)
+    .add_columns(_TURNS.c.model_version_id)
     .where(_DIALOGS.c.id.in_(bindparam("ids", expanding=True)))
     .order_by(_TURNS.c.proposal_deadline)
 )
@@ -211,8 +207,9 @@ _MARK_STALE = (
 
 
 # What an answer about a dialog shows (attribute names), with what `DialogState` reads:
-# read as plain values, so a dialog has one shape outside this module.
-ANSWER_COLUMNS = (
+# read as plain values, so a dialog has one shape outside this module. (Timestamps come
+# back aware on SQLite too: `db.engine.UtcSqliteDateTime`.)
+_DIALOG_ANSWER_COLUMNS = (
     "id",
     "robot",
     "mode",
@@ -230,17 +227,12 @@ ANSWER_COLUMNS = (
     "end_reason",
     "last_activity_at",
 )
-_ANSWER = select(*(getattr(Dialog, name) for name in ANSWER_COLUMNS))
+_ANSWER = select(*(getattr(Dialog, name) for name in _DIALOG_ANSWER_COLUMNS))
 _ANSWER_OF = _ANSWER.where(Dialog.id == bindparam("dialog_id"))
-_AWARE_ANSWER = ("created_at", "ended_at", "last_activity_at")
 
 
 def _answer_values(row: Any) -> dict[str, Any]:
-    values = dict(zip(ANSWER_COLUMNS, row, strict=True))
-    for name in _AWARE_ANSWER:  # SQLite gives naive UTC back
-        if values[name] is not None:
-            values[name] = aware(values[name])
-    return values
+    return dict(zip(_DIALOG_ANSWER_COLUMNS, row, strict=True))
 
 
 def state_of(values: dict[str, Any]) -> DialogState:
@@ -300,7 +292,7 @@ class DialogRepository:
         return _core_connection(self.session)
 
     def answer_values(self, dialog_id: int) -> dict[str, Any] | None:
-        """The stored dialog as answers show it (`ANSWER_COLUMNS`, timestamps aware)."""
+        """The stored dialog as answers show it (`_DIALOG_ANSWER_COLUMNS`)."""
         row = self.session.execute(_ANSWER_OF, {"dialog_id": dialog_id}).first()
         return None if row is None else _answer_values(row)
 
@@ -397,7 +389,7 @@ class DialogRepository:
         due = []
         for row in connection.execute(_DUE_STATE, {"ids": ids}):
             state = _loop_state(row[:-1], belief=False, answer=False, suggestion=True)
-            assert state.turn is not None  # an inner join on the current turn
+            assert state.turn is not None  # due: its current turn has a running clock
             due.append(DueProposal(state.dialog, state.turn, row[-1]))
         return due
 
